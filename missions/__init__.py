@@ -1,0 +1,1 @@
+"""Fields, fleets and parameter files shipped with missionkit (installed as missionkit.missions)."""

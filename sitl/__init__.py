@@ -1,0 +1,1 @@
+"""SITL-compatible mock autopilot and its pytest fixture (issue 5)."""
