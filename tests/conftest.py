@@ -1,0 +1,44 @@
+"""Shared helpers: synthetic fields built in a metric CRS, the shipped fleets."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from pyproj import Transformer
+from shapely.geometry import Polygon
+import shapely
+
+from missionkit.field import Field, field_from_lonlat
+from missionkit.fleet import Fleet, load_fleet
+from missionkit.resources import missions_dir
+
+MONTOLDRE_L93 = (733200.0, 6582000.0)
+
+
+def metric_field(poly: Polygon, crs: str = "EPSG:2154", name: str = "synthetic") -> Field:
+    """A Field whose metric outline in `crs` is `poly` (up to the projection round trip)."""
+    inv = Transformer.from_crs(crs, "EPSG:4326", always_xy=True)
+    lonlat = shapely.transform(poly, lambda xy: np.column_stack(inv.transform(xy[:, 0], xy[:, 1])))
+    return field_from_lonlat(lonlat, name=name, source=f"<{name}>", crs=crs)
+
+
+def rectangle(length: float, width: float, azimuth_deg: float, centre=MONTOLDRE_L93) -> Polygon:
+    """A length x width rectangle whose long side runs along grid azimuth `azimuth_deg`."""
+    a = np.radians(azimuth_deg)
+    u = np.array([np.sin(a), np.cos(a)]) * length / 2
+    v = np.array([np.cos(a), -np.sin(a)]) * width / 2
+    c = np.asarray(centre)
+    return Polygon([c - u - v, c + u - v, c + u + v, c - u + v])
+
+
+def shipped_fleet(name: str) -> Fleet:
+    return load_fleet(missions_dir() / "fleets" / f"{name}.yaml")
+
+
+@pytest.fixture
+def fleet_n4() -> Fleet:
+    return shipped_fleet("paper-n4")
+
+
+@pytest.fixture
+def fleet_n8() -> Fleet:
+    return shipped_fleet("paper-n8")
