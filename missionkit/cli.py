@@ -1,0 +1,143 @@
+"""missionkit's command line: a thin layer over the Python API (I/O and exit codes live here)."""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from pathlib import Path
+from typing import Callable, Sequence
+
+from missionkit.constraints import table_one, virtual_robot
+from missionkit.errors import InputError
+from missionkit.field import builtin_field_ids, load_field
+from missionkit.files import write_atomic, write_json
+from missionkit.fleet import Fleet, load_fleet
+from missionkit.resources import missions_dir
+
+EXIT_FAILED = 1
+EXIT_BAD_INPUT = 2
+
+
+def resolve_fleet(spec: str) -> Fleet:
+    """Load a fleet file by path, or a shipped one by name (e.g. `paper-n8`)."""
+    path = Path(spec)
+    shipped = missions_dir() / "fleets" / f"{spec}.yaml"
+    if not path.exists() and shipped.exists():
+        path = shipped
+    return load_fleet(path)
+
+
+def _trunc(value: float, decimals: int) -> str:
+    scale = 10**decimals
+    return f"{math.floor(value * scale + 1e-9) / scale:.{decimals}f}"
+
+
+def cmd_fields(args: argparse.Namespace) -> int:
+    rows = []
+    for fid in builtin_field_ids():
+        f = load_field(fid)
+        rows.append({"id": fid, "area_ha": round(f.area_ha, 3), "vertices": f.vertices, "crs": f.crs, "holes": f.holes})
+    if args.json:
+        print(json.dumps(rows, indent=2))
+        return 0
+    print(f"{'id':<4} {'area (ha)':>9} {'vertices':>8}  crs")
+    for r in rows:
+        print(f"{r['id']:<4} {r['area_ha']:>9.2f} {r['vertices']:>8}  {r['crs']}")
+    return 0
+
+
+def cmd_constraints(args: argparse.Namespace) -> int:
+    fleet = resolve_fleet(args.fleet)
+    if args.table is not None:
+        if args.table < 1:
+            raise InputError(f"--table: needs a number of robots >= 1, got {args.table}")
+        rows = table_one(fleet.vehicle, args.table)
+        if args.json:
+            print(json.dumps([r.__dict__ for r in rows], indent=2))
+            return 0
+        print("Table I: steering and speed limits of the virtual robot (truncated as in the paper)")
+        print(f"{'n':>3} {'Δ (m)':>6} {'δFζmax (°)':>11} {'VRζmax (m/s)':>13}")
+        for r in rows:
+            print(f"{r.n:>3} {r.delta_m:>6g} {_trunc(r.max_steer_deg, 1):>11} {_trunc(r.max_speed_m_s, 2):>13}")
+        return 0
+    vr = virtual_robot(fleet)
+    if args.json:
+        print(json.dumps(vr.as_dict(), indent=2))
+        return 0
+    cap = "none" if vr.max_steer_cap_deg is None else f"{vr.max_steer_cap_deg:g}°"
+    print(f"fleet {fleet.source}: n = {vr.n} robots, L = {vr.wheelbase_m:g} m, d = {vr.working_width_m:g} m")
+    print(f"Δ (eq. 1)                      {vr.delta_m:.3f} m")
+    print(f"δFζmax (eq. 3)                 {vr.max_steer_eq3_deg:.3f}°   fleet cap {cap} -> {vr.max_steer_deg:.3f}°")
+    print(f"VRζmax (eq. 11)                {vr.max_speed_eq11_m_s:.3f} m/s at δFζmax, {vr.max_speed_m_s:.3f} m/s at {vr.max_steer_deg:.3f}°")
+    print(f"eq. 14 (inner robot forward)   {'holds' if vr.eq14_holds else 'VIOLATED'}, VR1/VRζ = {vr.inner_speed_ratio:.3f}")
+    print(f"c_obj (eq. 16)                 {vr.curvature_max_1_m:.4f} 1/m, turn radius {vr.min_turn_radius_m:.3f} m")
+    print(f"g (eq. 20) at VRζmax           {vr.sharpness_1_m2:.4f} 1/m²")
+    capped = " (capped at VRζmax)" if vr.cruise_speed_capped else ""
+    print(f"g (eq. 20) at cruise {vr.cruise_speed_m_s:.2f} m/s{capped} {vr.sharpness_at_cruise_1_m2:.4f} 1/m²")
+    return 0
+
+
+def cmd_plan(args: argparse.Namespace) -> int:
+    from missionkit.planner.plan import plan
+    from missionkit.report import human_summary, plan_geojson, summary
+
+    fleet = resolve_fleet(args.fleet)
+    field = load_field(args.field, crs=args.crs)
+    if args.headland is not None and not (args.headland >= 0 and math.isfinite(args.headland)):
+        raise InputError(f"--headland: must be a depth in metres >= 0, got {args.headland}")
+    result = plan(field, fleet, headland_m=args.headland)
+    out = Path(args.out)
+    write_json(out / "summary.json", summary(result))
+    write_atomic(out / "plan.geojson", json.dumps(plan_geojson(result)) + "\n")
+    if args.json:
+        print(json.dumps(summary(result), indent=2))
+    else:
+        print(human_summary(result))
+        print(f"wrote {out / 'summary.json'} and {out / 'plan.geojson'}")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="missionkit", description=__doc__)
+    sub = p.add_subparsers(dest="command", required=True)
+
+    s = sub.add_parser("fields", help="list the built-in fields with area and vertex count")
+    s.add_argument("--json", action="store_true", help="print JSON")
+    s.set_defaults(func=cmd_fields)
+
+    s = sub.add_parser("constraints", help="the virtual robot's limits (paper eq. 1-20, Table I)")
+    s.add_argument("--fleet", required=True, help="fleet file (path, or a shipped name such as paper-n8)")
+    s.add_argument("--json", action="store_true", help="print one JSON object")
+    s.add_argument("--table", type=int, metavar="N", help="print the paper's Table I for 1..N robots")
+    s.set_defaults(func=cmd_constraints)
+
+    s = sub.add_parser("plan", help="plan the fleet's coverage of a field")
+    s.add_argument("--field", required=True, help="built-in field id (F1..F6) or a GeoJSON/KML file")
+    s.add_argument("--fleet", required=True, help="fleet file (path, or a shipped name such as paper-n8)")
+    s.add_argument("--out", required=True, help="output directory")
+    s.add_argument("--crs", help="metric CRS to plan in, e.g. EPSG:32631 (default: Lambert-93 in France, else UTM)")
+    s.add_argument("--headland", type=float, metavar="M", help="headland depth in metres (overrides the fleet file)")
+    s.add_argument("--json", action="store_true", help="print summary.json to stdout")
+    s.set_defaults(func=cmd_plan)
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run one command; bad input is one line on stderr and exit status 2, never a traceback."""
+    args = build_parser().parse_args(argv)
+    func: Callable[[argparse.Namespace], int] = args.func
+    try:
+        return func(args)
+    except InputError as e:
+        print(f"missionkit: error: {e}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except OSError as e:
+        print(f"missionkit: error: {e.filename or ''}: {e.strerror or e}", file=sys.stderr)
+        return EXIT_FAILED
+    except KeyboardInterrupt:
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

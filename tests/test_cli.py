@@ -1,0 +1,105 @@
+"""The command line: outputs, JSON, and one clear line with exit status 2 for bad input."""
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+from shapely.geometry import shape
+
+from missionkit.cli import main
+from missionkit.field import load_field
+from missionkit.resources import missions_dir
+
+
+def run(capsys, *argv):
+    code = main(list(argv))
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_fields_lists_the_six_fields(capsys):
+    code, out, _ = run(capsys, "fields", "--json")
+    rows = json.loads(out)
+    assert code == 0
+    assert [r["id"] for r in rows] == ["F1", "F2", "F3", "F4", "F5", "F6"]
+    f3 = next(r for r in rows if r["id"] == "F3")
+    assert f3["vertices"] == 34 and abs(f3["area_ha"] - 6.347) < 0.03
+    code, out, _ = run(capsys, "fields")
+    assert code == 0 and len(out.strip().splitlines()) == 7 and "F6" in out
+
+
+def test_constraints_json_keys_and_values(capsys):
+    code, out, _ = run(capsys, "constraints", "--fleet", "paper-n4", "--json")
+    vr = json.loads(out)
+    assert code == 0
+    for key in ("n", "delta_m", "max_steer_deg", "max_speed_m_s", "curvature_max_1_m", "sharpness_1_m2", "min_turn_radius_m"):
+        assert key in vr
+    assert vr["n"] == 4 and vr["delta_m"] == 3.0 and vr["max_steer_deg"] == pytest.approx(18.0)
+    assert 18.5 <= vr["max_steer_eq3_deg"] < 18.6
+
+
+def test_constraints_table_prints_the_paper_rows(capsys):
+    code, out, _ = run(capsys, "constraints", "--fleet", "paper-n8", "--table", "10")
+    assert code == 0
+    rows = [line.split() for line in out.splitlines()[2:]]
+    assert rows[3] == ["4", "3", "18.5", "2.46"]
+    assert rows[9] == ["10", "9", "10.3", "2.07"]
+    assert len(rows) == 10
+
+
+def test_plan_writes_summary_and_geojson(capsys, tmp_path):
+    code, out, _ = run(capsys, "plan", "--field", "F3", "--fleet", "paper-n8", "--out", str(tmp_path))
+    assert code == 0 and "F3" in out
+    s = json.loads((tmp_path / "summary.json").read_text())
+    for key in ("field", "crs", "area_ha", "n_robots", "driving_direction_deg", "passes", "pass_spacing_m", "headland_m"):
+        assert key in s
+    assert s["crs"] == "EPSG:2154" and s["n_robots"] == 8 and s["pass_spacing_m"] == 8.0
+    assert 0 <= s["driving_direction_deg"] < 180
+    gj = json.loads((tmp_path / "plan.geojson").read_text())
+    kinds = [f["properties"]["kind"] for f in gj["features"]]
+    assert kinds.count("robot") == 8 and "field" in kinds and "working_area" in kinds
+    robots = [f for f in gj["features"] if f["properties"]["kind"] == "robot"]
+    assert [f["properties"]["sysid"] for f in robots] == list(range(1, 9))
+    field = load_field("F3").lonlat.buffer(1e-7)
+    for f in robots:
+        assert field.covers(shape(f["geometry"]))
+
+
+
+
+@pytest.mark.parametrize(
+    "argv, needle",
+    [
+        (["plan", "--field", "nope.geojson", "--fleet", "paper-n4", "--out", "OUT"], "nope.geojson"),
+        (["plan", "--field", "F1", "--fleet", "missing.yaml", "--out", "OUT"], "missing.yaml"),
+        (["plan", "--field", "F1", "--fleet", "BAD", "--out", "OUT"], "wheelbase_m"),
+        (["plan", "--field", "F1", "--fleet", "paper-n4", "--out", "OUT", "--crs", "EPSG:4326"], "EPSG:4326"),
+        (["plan", "--field", "F1", "--fleet", "paper-n4", "--out", "OUT", "--headland", "-3"], "--headland"),
+        (["plan", "--field", "F1", "--fleet", "paper-n4", "--out", "OUT", "--headland", "500"], "no working area"),
+        (["constraints", "--fleet", "paper-n4", "--table", "0"], "--table"),
+    ],
+)
+def test_bad_input_is_one_line_and_exit_2(capsys, tmp_path, argv, needle):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text((missions_dir() / "fleets" / "paper-n4.yaml").read_text().replace("wheelbase_m: 1.2", "wheelbase_m: -1.2"))
+    argv = [str(bad) if a == "BAD" else str(tmp_path / "out") if a == "OUT" else a for a in argv]
+    code, out, err = run(capsys, *argv)
+    assert code == 2
+    assert needle in err
+    assert len(err.strip().splitlines()) == 1
+    assert "Traceback" not in err
+    assert not (tmp_path / "out").exists()
+
+
+def test_console_script_reports_bad_field_without_traceback(tmp_path):
+    bad = tmp_path / "field.geojson"
+    bad.write_text('{"type": "Point", "coordinates": [3.4, 46.3]}')
+    proc = subprocess.run(
+        [sys.executable, "-m", "missionkit.cli", "plan", "--field", str(bad), "--fleet", "paper-n4", "--out", str(tmp_path / "o")],
+        capture_output=True, text=True,
+    )
+    assert proc.returncode == 2
+    assert str(bad) in proc.stderr and "Traceback" not in proc.stderr
+    assert len(proc.stderr.strip().splitlines()) == 1
