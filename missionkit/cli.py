@@ -12,20 +12,10 @@ from missionkit.constraints import table_one, virtual_robot
 from missionkit.errors import InputError
 from missionkit.field import builtin_field_ids, load_field
 from missionkit.files import write_atomic, write_json
-from missionkit.fleet import Fleet, load_fleet
-from missionkit.resources import missions_dir
+from missionkit.fleet import load_fleet
 
 EXIT_FAILED = 1
 EXIT_BAD_INPUT = 2
-
-
-def resolve_fleet(spec: str) -> Fleet:
-    """Load a fleet file by path, or a shipped one by name (e.g. `paper-n8`)."""
-    path = Path(spec)
-    shipped = missions_dir() / "fleets" / f"{spec}.yaml"
-    if not path.exists() and shipped.exists():
-        path = shipped
-    return load_fleet(path)
 
 
 def _trunc(value: float, decimals: int) -> str:
@@ -48,7 +38,7 @@ def cmd_fields(args: argparse.Namespace) -> int:
 
 
 def cmd_constraints(args: argparse.Namespace) -> int:
-    fleet = resolve_fleet(args.fleet)
+    fleet = load_fleet(args.fleet)
     if args.table is not None:
         if args.table < 1:
             raise InputError(f"--table: needs a number of robots >= 1, got {args.table}")
@@ -80,9 +70,10 @@ def cmd_constraints(args: argparse.Namespace) -> int:
 
 def cmd_plan(args: argparse.Namespace) -> int:
     from missionkit.planner.plan import plan
+    from missionkit.plot import plan_png
     from missionkit.report import human_summary, plan_geojson, summary
 
-    fleet = resolve_fleet(args.fleet)
+    fleet = load_fleet(args.fleet)
     field = load_field(args.field, crs=args.crs)
     if args.headland is not None and not (args.headland >= 0 and math.isfinite(args.headland)):
         raise InputError(f"--headland: must be a depth in metres >= 0, got {args.headland}")
@@ -90,11 +81,12 @@ def cmd_plan(args: argparse.Namespace) -> int:
     out = Path(args.out)
     write_json(out / "summary.json", summary(result))
     write_atomic(out / "plan.geojson", json.dumps(plan_geojson(result)) + "\n")
+    write_atomic(out / "plan.png", plan_png(result))
     if args.json:
         print(json.dumps(summary(result), indent=2))
     else:
         print(human_summary(result))
-        print(f"wrote {out / 'summary.json'} and {out / 'plan.geojson'}")
+        print(f"wrote summary.json, plan.geojson and plan.png in {out}")
     return 0
 
 

@@ -14,6 +14,7 @@ from typing import Any, NoReturn
 import yaml
 
 from missionkit.errors import FleetError
+from missionkit.resources import missions_dir
 
 MANEUVERS = ("formation", "realign-during", "realign-before", "independent")
 TURNS = ("auto", "loop", "flat", "shifted")
@@ -92,9 +93,16 @@ class Fleet:
         return dataclasses.replace(self, plan=dataclasses.replace(self.plan, **changes))
 
 
+def shipped_fleet_names() -> list[str]:
+    """Names of the fleets shipped in missions/fleets (e.g. paper-n8)."""
+    return sorted(p.stem for p in (missions_dir() / "fleets").glob("*.yaml"))
+
+
 def load_fleet(path: str | os.PathLike[str]) -> Fleet:
-    """Read and check a fleet YAML file; every problem raises a one-line FleetError."""
+    """Read and check a fleet YAML file (or a shipped fleet by name); problems raise a one-line FleetError."""
     source = os.fsdecode(path)
+    if not os.path.exists(source) and source in shipped_fleet_names():
+        path = source = str(missions_dir() / "fleets" / f"{source}.yaml")
     try:
         with open(path, encoding="utf-8") as file:
             text = file.read()

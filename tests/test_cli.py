@@ -103,3 +103,9 @@ def test_console_script_reports_bad_field_without_traceback(tmp_path):
     assert proc.returncode == 2
     assert str(bad) in proc.stderr and "Traceback" not in proc.stderr
     assert len(proc.stderr.strip().splitlines()) == 1
+
+
+def test_plan_png_is_written(capsys, tmp_path):
+    code, _, _ = run(capsys, "plan", "--field", "F5", "--fleet", "paper-n3", "--out", str(tmp_path))
+    png = (tmp_path / "plan.png").read_bytes()
+    assert code == 0 and png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 20_000

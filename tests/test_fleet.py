@@ -362,3 +362,10 @@ def as_yaml_data(fleet: Fleet) -> dict[str, Any]:
 def test_round_trip(tmp_path: Path, fleet: Fleet) -> None:
     path = write(tmp_path, as_yaml_data(fleet), "round-trip.yaml")
     assert load_fleet(path) == dataclasses.replace(fleet, source=str(path))
+
+
+def test_shipped_fleet_by_name():
+    from missionkit.fleet import shipped_fleet_names
+
+    assert shipped_fleet_names() == ["paper-n3", "paper-n4", "paper-n8"]
+    assert load_fleet("paper-n8").n == 8
