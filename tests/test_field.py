@@ -7,6 +7,8 @@ from pathlib import Path
 import numpy as np
 import pyproj
 import pytest
+
+from missionkit.cli import main
 import shapely
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -239,7 +241,7 @@ BAD_CASES: dict[str, tuple[str, str | dict | None, str]] = {
 
 
 @pytest.mark.parametrize("case", list(BAD_CASES))
-def test_bad_input_raises(tmp_path: Path, case: str) -> None:
+def test_bad_input_raises(tmp_path: Path, case: str, capsys: pytest.CaptureFixture[str]) -> None:
     name, content, expected = BAD_CASES[case]
     path = tmp_path / name
     if content == "DIR":
@@ -252,3 +254,7 @@ def test_bad_input_raises(tmp_path: Path, case: str) -> None:
     assert message.startswith(f"{path}: ")
     assert expected in message
     assert "\n" not in message
+    code = main(["plan", "--field", str(path), "--fleet", "paper-n4", "--out", str(tmp_path / "out")])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1 and message in err and "Traceback" not in err
+    assert not (tmp_path / "out").exists()

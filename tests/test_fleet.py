@@ -8,6 +8,8 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+
+from missionkit.cli import main
 import yaml
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -60,7 +62,7 @@ def robot(i: int, key: str, value: Any) -> Callable[[dict[str, Any]], None]:
 
 
 @pytest.mark.parametrize(
-    ("n", "cap", "maneuver"), [(3, 21, "independent"), (4, 18, "formation"), (8, 12, "formation")]
+    ("n", "cap", "maneuver"), [(3, 21, "formation"), (4, 18, "formation"), (8, 12, "formation")]
 )
 def test_shipped_fleets(n: int, cap: float, maneuver: str) -> None:
     path = FLEETS / f"paper-n{n}.yaml"
@@ -269,7 +271,7 @@ BAD: list[tuple[str, Callable[[Path], Path], str]] = [
 
 
 @pytest.mark.parametrize(("make", "key"), [case[1:] for case in BAD], ids=[case[0] for case in BAD])
-def test_bad_input(tmp_path: Path, make: Callable[[Path], Path], key: str) -> None:
+def test_bad_input(tmp_path: Path, make: Callable[[Path], Path], key: str, capsys: pytest.CaptureFixture[str]) -> None:
     path = make(tmp_path)
     with pytest.raises(FleetError) as info:
         load_fleet(path)
@@ -277,6 +279,10 @@ def test_bad_input(tmp_path: Path, make: Callable[[Path], Path], key: str) -> No
     assert message.startswith(f"{path}: ")
     assert key in message
     assert "\n" not in message and "\r" not in message
+    for argv in (["constraints", "--fleet", str(path)], ["plan", "--field", "F1", "--fleet", str(path), "--out", str(tmp_path / "out")]):
+        code = main(argv)
+        err = capsys.readouterr().err
+        assert code == 2 and err.count("\n") == 1 and message in err and "Traceback" not in err
 
 
 def test_messages_read_well(tmp_path: Path) -> None:

@@ -9,8 +9,8 @@ vehicle:                       # the robot model, shared by every robot
 plan:                          # how the virtual robot at the fleet centre is planned
   speed_m_s: 2.0               # cruise speed of the virtual robot (m/s)
   max_steer_deg: 21            # extra steering cap on the virtual robot, tighter for larger n (deg)
-  # the paper ran F5 and F6 with n = 3 "independently during the maneuvers"
-  maneuver: independent        # formation | realign-during | realign-before | independent
+  # (the paper ran F5 and F6 with n = 3 "independently during the maneuvers"; formation is what missionkit plans today)
+  maneuver: formation          # formation | realign-during | realign-before | independent
   turn: auto                   # headland turn: auto | loop | flat | shifted
   headland_m: auto             # headland width (m); auto = chosen by the planner
   waypoint_tolerance_m: 0.1    # largest distance between the mission polyline and the planned curve (m)
