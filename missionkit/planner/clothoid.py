@@ -1,0 +1,189 @@
+"""Lines, circle arcs and clothoids as pieces of linear curvature, with exact positions (Fresnel).
+
+A piece starts at pose (x0, y0, h0) with curvature k0 and has curvature k0 + sigma·s over its
+length: sigma = 0 gives lines and arcs, sigma ≠ 0 clothoids (paper §II-D, c(s) = g·s).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+from scipy.special import fresnel
+
+
+@dataclass(frozen=True)
+class Piece:
+    """One piece of a curvature profile: start curvature k0 (1/m), sharpness sigma (1/m²), length (m)."""
+
+    k0: float
+    sigma: float
+    length: float
+
+    @property
+    def k1(self) -> float:
+        return self.k0 + self.sigma * self.length
+
+    @property
+    def turn(self) -> float:
+        """Heading change over the piece (rad)."""
+        return self.k0 * self.length + 0.5 * self.sigma * self.length**2
+
+
+def _scaled_fresnel(u: np.ndarray, sigma: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """∫0^u cos(σt²/2) dt and ∫0^u sin(σt²/2) dt for σ > 0."""
+    scale = np.sqrt(np.pi / sigma)
+    s, c = fresnel(u / scale)
+    return scale * c, scale * s
+
+
+def displacement(h0, k0, sigma, s) -> tuple[np.ndarray, np.ndarray]:
+    """Position after arc length s along a piece starting at the origin with heading h0 (broadcasts)."""
+    h0, k0, sigma, s = np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in (h0, k0, sigma, s)))
+    sigma = np.where(np.abs(sigma) < 1e-12, 0.0, sigma)
+    k0 = np.where(np.abs(k0) < 1e-12, 0.0, k0)
+    dx = np.empty(s.shape)
+    dy = np.empty(s.shape)
+    straight = (sigma == 0) & (k0 == 0)
+    arc = (sigma == 0) & (k0 != 0)
+    clo = sigma != 0
+    dx[straight] = s[straight] * np.cos(h0[straight])
+    dy[straight] = s[straight] * np.sin(h0[straight])
+    if arc.any():
+        h, k, t = h0[arc], k0[arc], s[arc]
+        dx[arc] = (np.sin(h + k * t) - np.sin(h)) / k
+        dy[arc] = (np.cos(h) - np.cos(h + k * t)) / k
+    if clo.any():
+        m = np.sign(sigma[clo])
+        g = np.abs(sigma[clo])
+        h, k, t = m * h0[clo], m * k0[clo], s[clo]
+        u0 = k / g
+        big_h = h - 0.5 * g * u0**2
+        c0, s0 = _scaled_fresnel(u0, g)
+        c1, s1 = _scaled_fresnel(u0 + t, g)
+        dc, ds = c1 - c0, s1 - s0
+        dx[clo] = np.cos(big_h) * dc - np.sin(big_h) * ds
+        dy[clo] = m * (np.sin(big_h) * dc + np.cos(big_h) * ds)
+    return dx, dy
+
+
+def _displacement1(h0: float, k0: float, sigma: float, s: float) -> tuple[float, float]:
+    """`displacement` for one piece, in plain floats (the turn solvers call it thousands of times)."""
+    if abs(sigma) < 1e-12:
+        if abs(k0) < 1e-12:
+            return s * math.cos(h0), s * math.sin(h0)
+        return (math.sin(h0 + k0 * s) - math.sin(h0)) / k0, (math.cos(h0) - math.cos(h0 + k0 * s)) / k0
+    m = 1.0 if sigma > 0 else -1.0
+    g = abs(sigma)
+    h, k = m * h0, m * k0
+    u0 = k / g
+    big_h = h - 0.5 * g * u0 * u0
+    scale = math.sqrt(math.pi / g)
+    s0, c0 = fresnel(u0 / scale)
+    s1, c1 = fresnel((u0 + s) / scale)
+    dc, ds = scale * (c1 - c0), scale * (s1 - s0)
+    ch, sh = math.cos(big_h), math.sin(big_h)
+    return ch * dc - sh * ds, m * (sh * dc + ch * ds)
+
+
+def chain(pieces: list[Piece], x0: float, y0: float, h0: float) -> np.ndarray:
+    """Start pose (x, y, heading) of every piece and the end pose: shape (len(pieces) + 1, 3)."""
+    poses = np.empty((len(pieces) + 1, 3))
+    poses[0] = (x0, y0, h0)
+    if len(pieces) <= 16:
+        x, y, h = x0, y0, h0
+        for i, p in enumerate(pieces):
+            dx, dy = _displacement1(h, p.k0, p.sigma, p.length)
+            x, y, h = x + dx, y + dy, h + p.k0 * p.length + 0.5 * p.sigma * p.length**2
+            poses[i + 1] = (x, y, h)
+    elif pieces:
+        k0 = np.array([p.k0 for p in pieces])
+        sg = np.array([p.sigma for p in pieces])
+        ln = np.array([p.length for p in pieces])
+        turns = k0 * ln + 0.5 * sg * ln**2
+        headings = h0 + np.concatenate([[0.0], np.cumsum(turns)])
+        dx, dy = displacement(headings[:-1], k0, sg, ln)
+        poses[1:, 0] = x0 + np.cumsum(dx)
+        poses[1:, 1] = y0 + np.cumsum(dy)
+        poses[:, 2] = headings
+    return poses
+
+
+def cc_turn(theta: float, kappa: float, sigma: float) -> list[Piece]:
+    """Continuous-curvature turn by theta (rad, positive left): clothoid up, arc at kappa, clothoid down.
+
+    When theta is too small to reach kappa, the two clothoids meet at sqrt(|theta|·sigma).
+    """
+    a = abs(theta)
+    if a == 0:
+        return []
+    sign = 1.0 if theta > 0 else -1.0
+    if a >= kappa**2 / sigma:
+        lc = kappa / sigma
+        pieces = [Piece(0.0, sigma, lc), Piece(kappa, 0.0, (a - kappa**2 / sigma) / kappa), Piece(kappa, -sigma, lc)]
+    else:
+        peak = math.sqrt(a * sigma)
+        pieces = [Piece(0.0, sigma, peak / sigma), Piece(peak, -sigma, peak / sigma)]
+    return [Piece(sign * p.k0, sign * p.sigma, p.length) for p in pieces if p.length > 0]
+
+
+@lru_cache(maxsize=64)
+def _clothoid_ends(kappa: float, sigma: float) -> tuple[float, float, float, float, float]:
+    """Displacements of the left clothoids 0 → kappa and kappa → 0 (start heading 0), and the
+    heading change of each: the fixed shape every CC turn of this kappa and sigma reuses."""
+    lc = kappa / sigma
+    ix, iy = _displacement1(0.0, 0.0, sigma, lc)
+    ox, oy = _displacement1(0.0, kappa, -sigma, lc)
+    return ix, iy, ox, oy, kappa * kappa / (2 * sigma)
+
+
+def cc_displacement(theta: float, kappa: float, sigma: float, h0: float) -> tuple[float, float]:
+    """Where `cc_turn(theta, kappa, sigma)` ends when started at the origin with heading h0."""
+    a = abs(theta)
+    if a == 0:
+        return 0.0, 0.0
+    sign = 1.0 if theta > 0 else -1.0
+    ix, iy, ox, oy, tau = _clothoid_ends(kappa, sigma)
+    if a < 2 * tau:
+        x, y, h = 0.0, 0.0, h0
+        for p in cc_turn(theta, kappa, sigma):
+            dx, dy = _displacement1(h, p.k0, p.sigma, p.length)
+            x, y, h = x + dx, y + dy, h + p.turn
+        return x, y
+    arc = a - 2 * tau
+    ax, ay = math.sin(arc) / kappa, (1 - math.cos(arc)) / kappa
+
+    def rot(x: float, y: float, ang: float) -> tuple[float, float]:
+        c, s = math.cos(ang), math.sin(ang)
+        return c * x - s * y, s * x + c * y
+
+    p1 = rot(ix, sign * iy, h0)
+    p2 = rot(ax, sign * ay, h0 + sign * tau)
+    p3 = rot(ox, sign * oy, h0 + sign * (a - tau))
+    return p1[0] + p2[0] + p3[0], p1[1] + p2[1] + p3[1]
+
+
+def line(length: float) -> list[Piece]:
+    """A straight piece (none if the length is not positive)."""
+    return [Piece(0.0, 0.0, length)] if length > 1e-12 else []
+
+
+def sample_pieces(pieces: list[Piece], poses: np.ndarray, ds) -> dict[str, np.ndarray]:
+    """Samples at most ds apart along each piece (ds may be per piece; inf gives the ends only),
+    with exact positions. Returns x, y, heading, curvature, s (from the start) and piece (index)."""
+    ln = np.array([p.length for p in pieces])
+    k0 = np.array([p.k0 for p in pieces])
+    sg = np.array([p.sigma for p in pieces])
+    counts = np.maximum(np.ceil(ln / np.broadcast_to(ds, ln.shape)), 1).astype(int)
+    idx = np.repeat(np.arange(len(pieces)), counts)
+    first = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    local = (np.arange(counts.sum()) - np.repeat(first, counts)) * (ln / counts)[idx]
+    dx, dy = displacement(poses[idx, 2], k0[idx], sg[idx], local)
+    starts = np.concatenate([[0.0], np.cumsum(ln)])
+    x = np.append(poses[idx, 0] + dx, poses[-1, 0])
+    y = np.append(poses[idx, 1] + dy, poses[-1, 1])
+    heading = np.append(poses[idx, 2] + k0[idx] * local + 0.5 * sg[idx] * local**2, poses[-1, 2])
+    curvature = np.append(k0[idx] + sg[idx] * local, pieces[-1].k1)
+    s = np.append(starts[idx] + local, starts[-1])
+    return {"x": x, "y": y, "heading": heading, "curvature": curvature, "s": s, "piece": np.append(idx, len(pieces) - 1)}
