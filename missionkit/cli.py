@@ -11,7 +11,7 @@ from typing import Callable, Sequence
 from missionkit.constraints import table_one, virtual_robot
 from missionkit.errors import InputError
 from missionkit.field import builtin_field_ids, load_field
-from missionkit.files import write_atomic, write_json
+from missionkit.files import write_atomic
 from missionkit.fleet import load_fleet
 
 EXIT_FAILED = 1
@@ -71,7 +71,7 @@ def cmd_constraints(args: argparse.Namespace) -> int:
 def cmd_plan(args: argparse.Namespace) -> int:
     from missionkit.planner.plan import plan
     from missionkit.plot import plan_png
-    from missionkit.report import human_summary, plan_geojson, summary
+    from missionkit.report import human_summary, plan_geojson, summary, trajectory_csv
 
     fleet = load_fleet(args.fleet)
     field = load_field(args.field, crs=args.crs)
@@ -79,14 +79,21 @@ def cmd_plan(args: argparse.Namespace) -> int:
         raise InputError(f"--headland: must be a depth in metres >= 0, got {args.headland}")
     result = plan(field, fleet, headland_m=args.headland)
     out = Path(args.out)
-    write_json(out / "summary.json", summary(result))
-    write_atomic(out / "plan.geojson", json.dumps(plan_geojson(result)) + "\n")
-    write_atomic(out / "plan.png", plan_png(result))
+    report = summary(result)
+    files = {
+        "summary.json": json.dumps(report, indent=2) + "\n",
+        "plan.geojson": json.dumps(plan_geojson(result)) + "\n",
+        "virtual.csv": trajectory_csv(result, result.virtual),
+        **{f"{t.name}.csv": trajectory_csv(result, t) for t in result.robots},
+        "plan.png": plan_png(result),
+    }
+    for name, data in files.items():
+        write_atomic(out / name, data)
     if args.json:
-        print(json.dumps(summary(result), indent=2))
+        print(json.dumps(report, indent=2))
     else:
-        print(human_summary(result))
-        print(f"wrote summary.json, plan.geojson and plan.png in {out}")
+        print(human_summary(result, report))
+        print(f"wrote {', '.join(files)} in {out}")
     return 0
 
 

@@ -27,6 +27,25 @@ def _draw(ax, plan: FleetPlan, zoom: bool) -> None:
     ax.set_ylabel("y (m)")
 
 
+def _zoom_window(plan: FleetPlan) -> tuple[float, float, float, float]:
+    """A square around the turns of the middle pass end, robots included."""
+    turn = np.flatnonzero(plan.virtual.segment == 1)
+    if len(turn) == 0:
+        c = plan.virtual.xy()[len(plan.virtual.x) // 2]
+        r = 2 * plan.passes.spacing_m
+        return c[0] - r, c[0] + r, c[1] - r, c[1] + r
+    breaks = np.flatnonzero(np.diff(turn) > 1)
+    groups = np.split(turn, breaks + 1)
+    middle = groups[len(groups) // 2]
+    pick = [g for g in groups[len(groups) // 2 - 1 : len(groups) // 2 + 2 : 2]] or [middle]
+    idx = np.concatenate(pick)
+    xs = np.concatenate([t.x[idx] for t in plan.robots])
+    ys = np.concatenate([t.y[idx] for t in plan.robots])
+    cx, cy = (xs.min() + xs.max()) / 2, (ys.min() + ys.max()) / 2
+    r = 0.5 * max(np.ptp(xs), np.ptp(ys)) + plan.headland_m
+    return cx - r, cx + r, cy - r, cy + r
+
+
 def plan_png(plan: FleetPlan, dpi: int = 120) -> bytes:
     """Render the plan as PNG bytes: the whole field, and a zoom on the headland at the first pass end."""
     import matplotlib
@@ -41,11 +60,10 @@ def plan_png(plan: FleetPlan, dpi: int = 120) -> bytes:
         f"direction {plan.azimuth_deg:.1f}° from north"
     )
     _draw(zoom, plan, zoom=True)
-    end = plan.virtual.xy()[1]
-    span = 3 * (plan.passes.spacing_m + plan.headland_m)
-    zoom.set_xlim(end[0] - span, end[0] + span)
-    zoom.set_ylim(end[1] - span, end[1] + span)
-    zoom.set_title("headland zoom: robots (colours), virtual robot (dash-dot)")
+    x0, x1, y0, y1 = _zoom_window(plan)
+    zoom.set_xlim(x0, x1)
+    zoom.set_ylim(y0, y1)
+    zoom.set_title("one headland: robots (colours), virtual robot (dash-dot)")
     fig.tight_layout()
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=dpi)

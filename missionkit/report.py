@@ -6,13 +6,20 @@ from shapely.geometry import mapping
 from shapely.geometry.base import BaseGeometry
 import shapely
 
+from missionkit.planner.coverage import Coverage, coverage
 from missionkit.planner.plan import FleetPlan
-from missionkit.planner.trajectory import Trajectory
+from missionkit.planner.trajectory import SEGMENT_KINDS, Trajectory
+
+
+def _r(x: float | None, nd: int = 4) -> float | None:
+    return None if x is None else round(float(x), nd)
 
 
 def summary(plan: FleetPlan) -> dict:
     """The plan's key figures as a JSON-ready dict (summary.json)."""
-    vr = plan.robot
+    vr, dyn, layout = plan.robot, plan.dynamics, plan.layout
+    cov = plan_coverage(plan)
+    depths = layout.depths
     return {
         "field": plan.field.name,
         "source": plan.field.source,
@@ -20,16 +27,32 @@ def summary(plan: FleetPlan) -> dict:
         "area_ha": round(plan.field.area_ha, 4),
         "obstacles": plan.field.holes,
         "n_robots": plan.fleet.n,
+        "maneuver": plan.fleet.plan.maneuver,
         "driving_direction_deg": round(plan.azimuth_deg, 3),
         "grid_direction_deg": round(plan.direction.grid_azimuth_deg, 3),
         "direction_continuous": plan.direction.continuous,
         "qualifying_rotations": plan.direction.qualifying_rotations,
         "passes": plan.passes.count,
         "pass_spacing_m": plan.passes.spacing_m,
+        "pattern": layout.pattern,
+        "turns": {**plan.turn_counts, "total": len(layout.turns)},
         "headland_m": round(plan.headland_m, 3),
+        "headland_min_m": _r(depths.min() if len(depths) else 0.0, 3),
         "headland_auto": plan.headland_auto,
         "working_area_ha": round(plan.working_area.area / 1e4, 4),
+        "coverage_working_area": round(cov.working_area, 5),
+        "coverage_field": round(cov.field, 5),
+        "min_separation_m": None if plan.fleet.n < 2 else round(cov.min_separation_m, 4),
+        "duration_s": round(plan.virtual.duration_s, 2),
         "cruise_speed_m_s": vr.cruise_speed_m_s,
+        "turn_speed_m_s": _r(dyn.turn_speed_m_s),
+        "sharpness": {
+            "paper_eq20_at_vmax_1_m2": _r(dyn.sharpness_paper_1_m2, 6),
+            "eq20_at_turn_speed_1_m2": _r(dyn.sharpness_eq20_at_turn_speed_1_m2, 6),
+            "steer_rate_limit_1_m2": _r(dyn.sharpness_steer_rate_limit_1_m2, 6),
+            "accel_limit_1_m2": _r(dyn.sharpness_accel_limit_1_m2 if np.isfinite(dyn.sharpness_accel_limit_1_m2) else None, 6),
+            "used_1_m2": _r(dyn.sharpness_1_m2, 6),
+        },
         "constraints": vr.as_dict(),
         "robots": [
             {
@@ -38,11 +61,48 @@ def summary(plan: FleetPlan) -> dict:
                 "offset_m": o,
                 "length_m": round(t.length_m, 3),
                 "duration_s": round(t.duration_s, 3),
+                "max_curvature_1_m": _r(c.max_curvature_1_m, 5),
+                "max_speed_m_s": _r(c.max_speed_m_s),
+                "min_speed_m_s": _r(c.min_speed_m_s),
+                "peak_steer_rate_deg_s": _r(c.max_steer_rate_deg_s, 3),
+                "max_accel_m_s2": _r(c.max_accel_m_s2),
             }
-            for r, o, t in zip(plan.fleet.robots, plan.fleet.offsets_m, plan.robots)
+            for r, o, t, c in zip(plan.fleet.robots, plan.fleet.offsets_m, plan.robots, plan.checks)
         ],
+        "samples": int(len(plan.virtual.x)),
         "warnings": list(plan.warnings),
     }
+
+
+def plan_coverage(plan: FleetPlan) -> Coverage:
+    """Coverage figures of a plan (see planner.coverage)."""
+    return coverage(plan.layout, plan.field.polygon, np.asarray(plan.fleet.offsets_m), plan.fleet.vehicle.working_width_m,
+                    [r.x for r in plan.robots], [r.y for r in plan.robots])
+
+
+CSV_HEADER = "t_s,x_m,y_m,lat,lon,heading_deg,curvature_1_m,speed_m_s,segment"
+
+
+def trajectory_csv(plan: FleetPlan, traj: Trajectory) -> str:
+    """One trajectory as CSV: time, metric and WGS84 position, heading (degrees clockwise from grid
+    north), curvature (positive to the left), speed and segment kind."""
+    lon, lat = plan.field.to_wgs84(traj.x, traj.y)
+    heading = np.degrees(np.pi / 2 - traj.heading) % 360.0
+    cols = [
+        np.char.mod("%.3f", traj.t),
+        np.char.mod("%.4f", traj.x),
+        np.char.mod("%.4f", traj.y),
+        np.char.mod("%.9f", lat),
+        np.char.mod("%.9f", lon),
+        np.char.mod("%.3f", heading),
+        np.char.mod("%.6f", np.where(traj.curvature == 0, 0.0, traj.curvature)),
+        np.char.mod("%.4f", traj.speed),
+        np.asarray(SEGMENT_KINDS)[traj.segment],
+    ]
+    rows = cols[0]
+    for c in cols[1:]:
+        rows = np.char.add(np.char.add(rows, ","), c)
+    return CSV_HEADER + "\n" + "\n".join(rows.tolist()) + "\n"
 
 
 def _to_lonlat(plan: FleetPlan, geom: BaseGeometry) -> dict:
@@ -76,16 +136,20 @@ def plan_geojson(plan: FleetPlan) -> dict:
     return {"type": "FeatureCollection", "features": features}
 
 
-def human_summary(plan: FleetPlan) -> str:
-    """A few lines for the terminal."""
-    s = summary(plan)
+def human_summary(plan: FleetPlan, s: dict | None = None) -> str:
+    """A few lines for the terminal (from `s`, the summary, when already computed)."""
+    s = summary(plan) if s is None else s
     lines = [
         f"{s['field']}: {s['area_ha']:.2f} ha in {s['crs']}, {s['n_robots']} robots",
         f"driving direction {s['driving_direction_deg']:.1f}° from north"
         + ("" if s["direction_continuous"] else " (no continuous direction: best effort)"),
-        f"{s['passes']} passes {s['pass_spacing_m']:g} m apart, headland {s['headland_m']:.2f} m"
-        + (" (auto)" if s["headland_auto"] else ""),
-        f"virtual robot: steer ≤ {plan.robot.max_steer_deg:.2f}°, cruise {plan.robot.cruise_speed_m_s:.2f} m/s",
+        f"{s['passes']} passes {s['pass_spacing_m']:g} m apart ({s['pattern']}), turns: "
+        + ", ".join(f"{v} {k}" for k, v in s["turns"].items() if k != "total" and v),
+        f"headland {s['headland_min_m']:.2f}-{s['headland_m']:.2f} m" + (" (auto)" if s["headland_auto"] else ""),
+        f"coverage: {100 * s['coverage_field']:.1f} % of the field, {s['duration_s'] / 60:.1f} min",
+        f"virtual robot: steer ≤ {plan.robot.max_steer_deg:.2f}°, cruise {plan.robot.cruise_speed_m_s:.2f} m/s, "
+        f"turns at {s['turn_speed_m_s']:.2f} m/s, clothoid g {s['sharpness']['used_1_m2']:.4f} 1/m² "
+        f"(paper eq. 20: {s['sharpness']['paper_eq20_at_vmax_1_m2']:.4f})",
     ]
     lines += [f"warning: {w}" for w in s["warnings"]]
     return "\n".join(lines)

@@ -53,8 +53,19 @@ def test_plan_writes_summary_and_geojson(capsys, tmp_path):
     code, out, _ = run(capsys, "plan", "--field", "F3", "--fleet", "paper-n8", "--out", str(tmp_path))
     assert code == 0 and "F3" in out
     s = json.loads((tmp_path / "summary.json").read_text())
-    for key in ("field", "crs", "area_ha", "n_robots", "driving_direction_deg", "passes", "pass_spacing_m", "headland_m"):
+    for key in ("field", "crs", "area_ha", "n_robots", "driving_direction_deg", "passes", "pass_spacing_m", "headland_m",
+                "turns", "coverage_working_area", "coverage_field", "min_separation_m", "sharpness"):
         assert key in s
+    assert set(s["turns"]) >= {"loop", "flat", "shifted"}
+    assert sum(v for k, v in s["turns"].items() if k != "total") == s["turns"]["total"] == s["passes"] - 1
+    assert s["min_separation_m"] == pytest.approx(1.0)
+    assert 0.7 < s["coverage_field"] <= 1.0 and s["coverage_working_area"] > 0.99
+    assert s["sharpness"]["used_1_m2"] < s["sharpness"]["paper_eq20_at_vmax_1_m2"]
+    for robot in s["robots"]:
+        assert robot["peak_steer_rate_deg_s"] <= 45 + 1e-6
+        assert robot["max_speed_m_s"] <= 3.5 + 1e-9
+        for key in ("length_m", "duration_s", "max_curvature_1_m", "max_speed_m_s"):
+            assert robot[key] > 0
     assert s["crs"] == "EPSG:2154" and s["n_robots"] == 8 and s["pass_spacing_m"] == 8.0
     assert 0 <= s["driving_direction_deg"] < 180
     gj = json.loads((tmp_path / "plan.geojson").read_text())
@@ -77,7 +88,7 @@ def test_plan_writes_summary_and_geojson(capsys, tmp_path):
         (["plan", "--field", "F1", "--fleet", "BAD", "--out", "OUT"], "wheelbase_m"),
         (["plan", "--field", "F1", "--fleet", "paper-n4", "--out", "OUT", "--crs", "EPSG:4326"], "EPSG:4326"),
         (["plan", "--field", "F1", "--fleet", "paper-n4", "--out", "OUT", "--headland", "-3"], "--headland"),
-        (["plan", "--field", "F1", "--fleet", "paper-n4", "--out", "OUT", "--headland", "500"], "no working area"),
+        (["plan", "--field", "F1", "--fleet", "paper-n4", "--out", "OUT", "--headland", "500"], "headlands of 500.00 m"),
         (["constraints", "--fleet", "paper-n4", "--table", "0"], "--table"),
     ],
 )
@@ -109,3 +120,28 @@ def test_plan_png_is_written(capsys, tmp_path):
     code, _, _ = run(capsys, "plan", "--field", "F5", "--fleet", "paper-n3", "--out", str(tmp_path))
     png = (tmp_path / "plan.png").read_bytes()
     assert code == 0 and png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 20_000
+
+
+def test_plan_writes_one_csv_per_robot(capsys, tmp_path):
+    code, _, _ = run(capsys, "plan", "--field", "F5", "--fleet", "paper-n3", "--out", str(tmp_path))
+    assert code == 0
+    import numpy as np
+
+    header = "t_s,x_m,y_m,lat,lon,heading_deg,curvature_1_m,speed_m_s,segment"
+    tables = {}
+    for name in ("virtual", "r1", "r2", "r3"):
+        lines = (tmp_path / f"{name}.csv").read_text().splitlines()
+        assert lines[0] == header
+        rows = [line.split(",") for line in lines[1:]]
+        assert {r[-1] for r in rows} == {"pass", "turn"}
+        tables[name] = np.array([[float(v) for v in r[:-1]] for r in rows])
+    t = tables["virtual"][:, 0]
+    assert np.all(np.diff(t) > 0)
+    for name in ("r1", "r2", "r3"):
+        assert np.array_equal(tables[name][:, 0], t)  # synchronised by time
+    gap = np.hypot(*(tables["r1"][:, 1:3] - tables["r2"][:, 1:3]).T)
+    assert np.allclose(gap, 1.0, atol=2e-4)
+    field = load_field("F5").lonlat.buffer(1e-7)
+    import shapely
+
+    assert shapely.contains_xy(field, tables["r1"][:, 4], tables["r1"][:, 3]).all()

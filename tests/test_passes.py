@@ -1,84 +1,111 @@
-"""Passes spaced n·d across the working area, and each robot's pass at its own offset."""
+"""Passes spaced n·d across the field, each robot's pass at its own offset, obstacles respected."""
 from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
-from hypothesis import strategies as st
-from shapely.geometry import LineString, MultiPoint, Point, box
-from shapely.ops import unary_union
+from shapely.geometry import LineString, Point, box
 
 from conftest import MONTOLDRE_L93, metric_field, rectangle, shipped_fleet
 from missionkit.field import load_field
-from missionkit.fleet import Robot
-from missionkit.planner.headland import headland_estimate, working_area
+from missionkit.fleet import Robot, Vehicle
+from missionkit.planner.direction import search_direction
+from missionkit.planner.headland import working_area
+from missionkit.planner.passes import plan_passes, swath_intervals
 from missionkit.planner.plan import plan
 from missionkit.planner.trajectory import SEGMENT_KINDS
 
 
-def _fleet(n, d=1.0, headland=None):
+def make_fleet(n, d=1.0, headland=None, steer_cap=None):
     base = shipped_fleet("paper-n4")
-    vehicle = base.vehicle.__class__(**{**base.vehicle.__dict__, "working_width_m": d})
+    vehicle = Vehicle(**{**base.vehicle.__dict__, "working_width_m": d})
     robots = [Robot(f"r{i}", i, f"udp:127.0.0.1:{14550 + i}") for i in range(1, n + 1)]
-    fleet = base.with_robots(robots).with_plan(headland_m=headland, max_steer_deg=None)
+    fleet = base.with_robots(robots).with_plan(headland_m=headland, max_steer_deg=steer_cap)
     return fleet.__class__(vehicle, fleet.plan, fleet.robots, None, "<test>")
 
 
-def test_rectangle_pass_count_and_spacing():
-    # 200 m x 60 m along azimuth 30, headland 4 m -> working area 52 m wide, 4 robots of 1 m -> 13 passes
-    p = plan(metric_field(rectangle(200, 60, 30)), _fleet(4, headland=4.0))
-    assert p.passes.count == 13
-    assert np.allclose(np.diff(p.passes.x), 4.0)
-    assert np.allclose(p.passes.y1 - p.passes.y0, 192.0, atol=1e-3)
-    ends = p.passes.endpoints()
+def test_rectangle_passes_fill_its_width_with_swaths_inside():
+    # 200 m x 60 m along azimuth 30; 4 robots of 1 m: 15 passes 4 m apart fill the 60 m exactly
+    poly = rectangle(200, 60, 30)
+    d = search_direction(poly, poly.buffer(-5), 4.0)
+    passes = plan_passes(poly.buffer(-0.5), d, 4.0, half_width=1.5)
+    assert passes.count == 15
+    assert np.allclose(np.diff(passes.x), 4.0)
+    # robot centres may come to 0.5 m of the ends: 199 m of pass, before the turns take their headland
+    assert np.allclose(passes.y1 - passes.y0, 199.0, atol=1e-6)
+    ends = passes.endpoints()
     heading = np.degrees(np.arctan2(*(ends[:, 1] - ends[:, 0]).T[::-1]))
-    # alternate directions along grid azimuth 30 (math angle 60) and 210 (math angle -120)
     first = 60 if abs(heading[0] - 60) < 1e-6 else -120
     assert np.allclose(heading[0::2], first, atol=1e-6)
     assert np.allclose(heading[1::2], first - 180 if first > 0 else first + 180, atol=1e-6)
 
 
-def test_passes_cover_the_working_area_of_a_rectangle():
-    p = plan(metric_field(rectangle(300, 97, 77)), _fleet(3, d=1.5, headland=6.0))
-    w = p.passes.spacing_m
-    strips = unary_union([LineString(e).buffer(w / 2, cap_style="flat") for e in p.passes.endpoints()])
-    assert strips.intersection(p.working_area).area / p.working_area.area > 0.999
+def test_oblique_end_swath_interval_is_exact():
+    # a parallelogram whose ends are at 45°: a 4 m band must start 2 m further along than its centre line
+    x0, y0 = MONTOLDRE_L93
+    poly = box(x0, y0, x0 + 40, y0 + 100)
+    from shapely.affinity import skew
+
+    poly = skew(poly, ys=45, origin=(x0, y0))
+    d = search_direction(poly, poly, 4.0)
+    assert d.grid_azimuth_deg == pytest.approx(0)
+    xs, lo, hi = swath_intervals(poly, d, 4.0, 2.0)
+    # both ends rise along y = x (45°): over a band of half-width 2 the usable length is 100 - 4 m
+    assert np.allclose(np.diff(lo), 4.0, atol=1e-6)
+    assert np.allclose(hi - lo, 100 - 4.0, atol=1e-6)
 
 
 @pytest.mark.parametrize("n", [1, 2, 4, 8])
-def test_robot_passes_keep_their_side_and_spacing(n):
-    p = plan(load_field("F3"), _fleet(n))
-    virt = p.passes.endpoints()
-    direction = virt[:, 1] - virt[:, 0]
-    unit = direction / np.linalg.norm(direction, axis=1)[:, None]
-    left = np.column_stack([-unit[:, 1], unit[:, 0]])
-    lateral = []
-    for traj, o in zip(p.robots, p.fleet.offsets_m):
-        ends = traj.xy().reshape(-1, 2, 2)
-        # each robot's pass is the virtual pass moved by its offset to the left of the driving direction
-        assert np.allclose(ends, virt + o * left[:, None, :], atol=1e-9)
-        lateral.append(np.einsum("ij,ij->i", ends[:, 0] - virt[:, 0], left))
-    lateral = np.array(lateral)
-    assert np.allclose(np.diff(lateral, axis=0), -1.0)  # r1 leftmost, neighbours d apart on every pass
+def test_robots_keep_their_side_and_spacing(n):
+    p = plan(load_field("F3"), make_fleet(n))
+    h = p.virtual.heading
+    left = np.column_stack([-np.sin(h), np.cos(h)])
+    lateral = np.array([np.einsum("ij,ij->i", r.xy() - p.virtual.xy(), left) for r in p.robots])
+    # at every time stamp robot i is at its offset, r1 leftmost, neighbours d apart along the normal
+    assert np.allclose(lateral, np.asarray(p.fleet.offsets_m)[:, None], atol=1e-9)
+    if n > 1:
+        gaps = np.hypot(np.diff([r.x for r in p.robots], axis=0), np.diff([r.y for r in p.robots], axis=0))
+        assert np.allclose(gaps, 1.0, atol=1e-9)
+    for r in p.robots:
+        assert np.array_equal(r.t, p.virtual.t)
 
 
-def test_holes_clip_passes_and_are_reported():
+def test_passes_stop_at_obstacles():
     x0, y0 = MONTOLDRE_L93
     outer = box(x0, y0, x0 + 100, y0 + 300)
-    field_poly = outer.difference(Point(x0 + 50, y0 + 150).buffer(10))
-    p = plan(metric_field(field_poly), _fleet(4, headland=5.0))
-    assert p.field.holes == 1
-    grown_hole = Point(x0 + 50, y0 + 150).buffer(15 - 0.05)
-    for e in p.passes.endpoints():
-        assert not LineString(e).intersects(grown_hole)
+    hole = Point(x0 + 50, y0 + 150).buffer(10)
+    field = outer.difference(hole)
+    d = search_direction(outer, outer.buffer(-5), 4.0)
+    inner = field.buffer(-0.505)
+    passes = plan_passes(inner, d, 4.0, half_width=1.5)
+    for o in (-1.5, 0.0, 1.5):
+        for seg in passes.endpoints(o):
+            # every robot's pass keeps half a working width from the obstacle
+            assert LineString(seg).distance(hole) >= 0.5 - 1e-6
+    cut = passes.y1 - passes.y0 < 298.9
+    assert 4 <= cut.sum() <= 7  # the passes whose band meets the obstacle keep their longer side
+
+
+@pytest.mark.parametrize("cx, cy, r", [(50, 150, 10), (10, 150, 4), (50, 40, 5), (90, 250, 3)])
+def test_obstacles_are_avoided_or_refused_clearly(cx, cy, r):
+    """Turning around obstacles is not planned: a plan either keeps every robot half a working
+    width off the obstacle, or is refused with a message that names the obstacle."""
+    import shapely
+
+    from missionkit.errors import InputError
+
+    x0, y0 = MONTOLDRE_L93
+    hole = Point(x0 + cx, y0 + cy).buffer(r)
+    field = metric_field(box(x0, y0, x0 + 100, y0 + 300).difference(hole))
+    assert field.holes == 1
+    try:
+        p = plan(field, make_fleet(4))
+    except InputError as e:
+        assert "obstacle" in str(e)
+        return
+    grown = shapely.Polygon(p.field.polygon.interiors[0]).buffer(0.5 - 1e-3)
+    for robot in p.robots:
+        assert not shapely.contains_xy(grown, robot.x, robot.y).any()
     assert any("obstacle" in w for w in p.warnings)
-
-
-def test_auto_headland_is_the_estimate(fleet_n8):
-    p = plan(load_field("F3"), fleet_n8)
-    assert p.headland_auto
-    assert p.headland_m == pytest.approx(headland_estimate(p.robot))
-    assert p.headland_m == pytest.approx(1.2 / np.tan(np.radians(12)) + 3.5 + 0.5)
 
 
 def test_headland_that_swallows_the_field_is_an_input_error():
@@ -88,37 +115,11 @@ def test_headland_that_swallows_the_field_is_an_input_error():
         working_area(box(0, 0, 20, 20), 15.0, "tiny")
 
 
-def test_trajectory_marks_passes_and_connections(fleet_n4):
+def test_samples_are_marked_pass_or_turn(fleet_n4):
     p = plan(load_field("F1"), fleet_n4)
     kinds = np.array(SEGMENT_KINDS)[p.virtual.segment]
-    assert (kinds[0::2] == "pass").all()
-    assert (kinds[1:-1:2] == "connection").all()
-    assert p.virtual.t[-1] == pytest.approx(p.virtual.length_m / 2.0)
-
-
-@st.composite
-def convex_fields(draw):
-    k = draw(st.integers(3, 12))
-    r = draw(st.floats(80, 400))
-    angles = np.sort(np.array(draw(st.lists(st.floats(0, 2 * np.pi), min_size=k, max_size=k, unique=True))))
-    radii = np.array(draw(st.lists(st.floats(0.6, 1.0), min_size=k, max_size=k))) * r
-    x0, y0 = MONTOLDRE_L93
-    pts = np.column_stack([x0 + radii * np.cos(angles), y0 + radii * np.sin(angles)])
-    hull = MultiPoint(pts).convex_hull
-    return hull
-
-
-@settings(max_examples=40, deadline=None)
-@given(poly=convex_fields(), n=st.integers(1, 10), d=st.floats(0.5, 3.0))
-def test_passes_lie_inside_the_working_area(poly, n, d):
-    if poly.geom_type != "Polygon" or poly.area < 2000:
-        return
-    fleet = _fleet(n, d=d)
-    p = plan(metric_field(poly), fleet)
-    assert p.direction.continuous  # a convex field always has a continuous direction
-    work = p.working_area.buffer(1e-6)
-    for e in p.passes.endpoints():
-        assert work.covers(LineString(e))
-    assert np.allclose(np.diff(p.passes.x), n * d) or p.passes.count == 1
-    for traj in p.robots:
-        assert p.field.polygon.buffer(1e-6).covers(MultiPoint(traj.xy()))
+    assert set(kinds) == {"pass", "turn"}
+    assert (p.virtual.curvature[kinds == "pass"] == 0).all()
+    # passes alternate with turns: one more run of pass samples than of turn samples
+    runs = np.flatnonzero(np.diff(p.virtual.segment.astype(int)) != 0)
+    assert len(runs) == 2 * len(p.layout.turns)

@@ -22,3 +22,15 @@ def working_area(field: BaseGeometry, headland_m: float, name: str = "field") ->
     if work.is_empty:
         raise InputError(f"{name}: a headland of {headland_m:.2f} m leaves no working area in this field")
     return work
+
+
+def direction_area(field: BaseGeometry, headland_m: float) -> BaseGeometry:
+    """The area the driving-direction search tests for continuity: the field inside the headland,
+    or inside a shallower one (down to the field itself) when that would leave nothing."""
+    depth = headland_m
+    while depth > 0.05:
+        work = field.buffer(-depth, quad_segs=4)
+        if not work.is_empty:
+            return work
+        depth /= 2
+    return field

@@ -1,0 +1,110 @@
+"""Formation keeping: each robot on the parallel curve at its offset, at its own speed (eq. 10, 13
+generalised), and the turn speed and clothoid sharpness that keep every robot within its limits."""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from missionkit.constraints import VirtualRobot, clothoid_sharpness
+from missionkit.fleet import Fleet
+from missionkit.planner.trajectory import Trajectory
+
+
+@dataclass(frozen=True)
+class TurnDynamics:
+    """How the virtual robot turns: curvature limit, sharpness used and why, and its turn speed."""
+
+    curvature_1_m: float
+    turn_speed_m_s: float
+    sharpness_1_m2: float
+    sharpness_paper_1_m2: float
+    sharpness_eq20_at_turn_speed_1_m2: float
+    sharpness_steer_rate_limit_1_m2: float
+    sharpness_accel_limit_1_m2: float
+    speed_limit_outer_robot_m_s: float
+    speed_limit_lateral_accel_m_s: float | None
+
+
+def turn_dynamics(vr: VirtualRobot, fleet: Fleet) -> TurnDynamics:
+    """Turn speed: the largest that keeps the outer robot within VRmax (eq. 10) and the lateral
+    acceleration limit. Sharpness: eq. 20 at that speed, lowered so that every robot's own steering
+    rate |dδi/dt| = L·g·v / ((1 + L²ci²)(1 − oi·c)²) stays within ωFmax and every robot's speed
+    vi = v·(1 − oi·c) changes within max_accel along the clothoid."""
+    veh = fleet.vehicle
+    L = veh.wheelbase_m
+    kappa = vr.curvature_max_1_m
+    reach = vr.delta_m / 2
+    omega = math.radians(veh.max_steer_rate_deg_s)
+    v_outer = veh.max_speed_m_s / (1 + reach * kappa)
+    v_lat = None
+    if veh.max_lateral_accel_m_s2 is not None:
+        v_lat = math.sqrt(veh.max_lateral_accel_m_s2 / (kappa * (1 + reach * kappa)))
+    v = min(vr.cruise_speed_m_s, v_outer, v_lat if v_lat is not None else math.inf)
+    offsets = np.asarray(fleet.offsets_m + (0.0,))
+    c = np.linspace(-kappa, kappa, 401)
+    factor = 1 - offsets[:, None] * c[None, :]
+    ci = c[None, :] / factor
+    g_steer = float(np.min(omega * (1 + (L * ci) ** 2) * factor**2 / (L * v)))
+    g_accel = veh.max_accel_m_s2 / (reach * v * v) if reach > 0 else math.inf
+    g_eq20 = clothoid_sharpness(L, omega, v)
+    g = min(g_eq20, g_steer, g_accel)
+    return TurnDynamics(
+        curvature_1_m=kappa,
+        turn_speed_m_s=v,
+        sharpness_1_m2=g,
+        sharpness_paper_1_m2=vr.sharpness_1_m2,
+        sharpness_eq20_at_turn_speed_1_m2=g_eq20,
+        sharpness_steer_rate_limit_1_m2=g_steer,
+        sharpness_accel_limit_1_m2=g_accel,
+        speed_limit_outer_robot_m_s=v_outer,
+        speed_limit_lateral_accel_m_s=v_lat,
+    )
+
+
+def offset_trajectory(virtual: Trajectory, name: str, offset_m: float) -> Trajectory:
+    """The parallel curve at `offset_m` (left positive): curvature c/(1 − o·c), speed v·(1 − o·c),
+    the virtual robot's time stamps, so the fleet stays on one rotation centre."""
+    factor = 1 - offset_m * virtual.curvature
+    return Trajectory(
+        name=name,
+        x=virtual.x - offset_m * np.sin(virtual.heading),
+        y=virtual.y + offset_m * np.cos(virtual.heading),
+        heading=virtual.heading,
+        curvature=virtual.curvature / factor,
+        speed=virtual.speed * factor,
+        t=virtual.t,
+        segment=virtual.segment,
+    )
+
+
+@dataclass(frozen=True)
+class RobotCheck:
+    """Peak values along one robot's trajectory, checked on every sample."""
+
+    name: str
+    max_curvature_1_m: float
+    max_speed_m_s: float
+    min_speed_m_s: float
+    max_steer_rate_deg_s: float
+    max_accel_m_s2: float
+    max_curvature_jump_1_m: float
+
+
+def check_robot(traj: Trajectory, wheelbase_m: float) -> RobotCheck:
+    """Curvature, speed, steering rate (δ = atan(L·c)) and acceleration peaks of one trajectory."""
+    dt = np.diff(traj.t)
+    moving = dt > 1e-12
+    steer = np.arctan(wheelbase_m * traj.curvature)
+    rate = np.abs(np.diff(steer))[moving] / dt[moving]
+    accel = np.abs(np.diff(traj.speed))[moving] / dt[moving]
+    return RobotCheck(
+        name=traj.name,
+        max_curvature_1_m=float(np.max(np.abs(traj.curvature))),
+        max_speed_m_s=float(np.max(traj.speed)),
+        min_speed_m_s=float(np.min(traj.speed)),
+        max_steer_rate_deg_s=float(np.degrees(rate.max(initial=0.0))),
+        max_accel_m_s2=float(accel.max(initial=0.0)),
+        max_curvature_jump_1_m=float(np.abs(np.diff(traj.curvature)).max(initial=0.0)),
+    )

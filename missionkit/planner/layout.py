@@ -1,0 +1,344 @@
+"""Passes, visiting order and U-turns: the pattern of shortest time, and for every turn the
+shallowest headland that keeps every robot inside the field."""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+import shapely
+from shapely.geometry.base import BaseGeometry
+
+from missionkit.errors import InputError
+from missionkit.planner.clothoid import chain, sample_pieces
+from missionkit.planner.direction import Direction
+from missionkit.planner.formation import TurnDynamics
+from missionkit.planner.passes import Passes, plan_passes
+from missionkit.planner.patterns import boustrophedon, racetrack
+from missionkit.planner.turns import Turn, TurnInfeasible, plan_turn, u_turn_width
+
+CHECK_DS_M = 0.25
+
+
+@dataclass(frozen=True, eq=False)
+class Layout:
+    """What the virtual robot drives: the passes (swath limits), their order, and each turn with the
+    headland depth it takes off the two pass ends it joins."""
+
+    passes: Passes
+    pattern: str
+    order: np.ndarray
+    depths: np.ndarray
+    turns: tuple[Turn, ...]
+
+    @property
+    def headland_m(self) -> float:
+        """The deepest headland any turn needs."""
+        return float(self.depths.max()) if len(self.depths) else 0.0
+
+    @cached_property
+    def driven(self) -> np.ndarray:
+        """(V, 2, 2) start and end of each pass as driven, in visiting order: the swath less the
+        headland of the turns on either side and what those turns cut off."""
+        ends = trimmed_ends(self.passes, self.order, self.depths)
+        unit = _units(ends)
+        for j, turn in enumerate(self.turns):
+            ends[j, 1] -= turn.cut_before * unit[j]
+            ends[j + 1, 0] += turn.cut_after * unit[j + 1]
+        return ends
+
+    @cached_property
+    def working_area(self) -> BaseGeometry:
+        """The area worked on the passes: one strip of the fleet's width along each driven pass."""
+        ends = self.driven
+        unit = _units(ends)
+        half = 0.5 * self.passes.spacing_m * np.column_stack([-unit[:, 1], unit[:, 0]])
+        corners = np.stack([ends[:, 0] + half, ends[:, 0] - half, ends[:, 1] - half, ends[:, 1] + half], axis=1)
+        return shapely.union_all(shapely.polygons(corners))
+
+    def endpoints(self, offset_m: float = 0.0) -> np.ndarray:
+        """Driven passes shifted `offset_m` to the left of their driving direction."""
+        unit = _units(self.driven)
+        left = np.column_stack([-unit[:, 1], unit[:, 0]])
+        return self.driven + offset_m * left[:, None, :]
+
+
+def _units(ends: np.ndarray) -> np.ndarray:
+    d = ends[:, 1] - ends[:, 0]
+    return d / np.linalg.norm(d, axis=1)[:, None]
+
+
+def trimmed_ends(passes: Passes, order: np.ndarray, depths: np.ndarray) -> np.ndarray:
+    """Visit endpoints with turn j's depth taken off the end of visit j and the start of visit j+1;
+    the fleet's first start and last end keep the whole swath."""
+    ends = passes.endpoints(0.0, order).copy()
+    unit = _units(ends)
+    ends[:-1, 1] -= depths[:, None] * unit[:-1]
+    ends[1:, 0] += depths[:, None] * unit[1:]
+    return ends
+
+
+def _turn(ends: np.ndarray, order: np.ndarray, depths: np.ndarray, j: int, dyn: TurnDynamics, mode: str) -> Turn:
+    """Turn j from the end of visit j to the start of visit j+1, both trimmed by depths[j]."""
+    a, b = ends[j], ends[j + 1]
+    ua = (a[1] - a[0]) / np.linalg.norm(a[1] - a[0])
+    ub = (b[1] - b[0]) / np.linalg.norm(b[1] - b[0])
+    end = a[1] - depths[j] * ua
+    start = b[0] + depths[j] * ub
+    heading = math.atan2(ua[1], ua[0])
+    return plan_turn((end[0], end[1], heading), (start[0], start[1]), int(order[j + 1] - order[j]),
+                     dyn.curvature_1_m, dyn.sharpness_1_m2, mode)
+
+
+def check_lengths(passes: Passes, order: np.ndarray, depths: np.ndarray, turns: tuple[Turn, ...]) -> None:
+    """Raise TurnInfeasible naming a pass that its turns' headland and cuts would use up."""
+    ends = passes.endpoints(0.0, order)
+    lengths = np.linalg.norm(ends[:, 1] - ends[:, 0], axis=1)
+    used = np.zeros(len(order))
+    used[:-1] += depths + np.array([t.cut_before for t in turns])
+    used[1:] += depths + np.array([t.cut_after for t in turns])
+    short = np.flatnonzero(used > lengths - 0.01)
+    if len(short):
+        raise TurnInfeasible("a pass is too short for the turns at its ends", tuple(int(order[k]) for k in short))
+
+
+def turns_for(passes: Passes, order: np.ndarray, depths: np.ndarray, dyn: TurnDynamics, mode: str) -> tuple[Turn, ...]:
+    """The U-turn after every pass but the last, in visiting order."""
+    ends = passes.endpoints(0.0, order)
+    turns = tuple(_turn(ends, order, depths, j, dyn, mode) for j in range(len(order) - 1))
+    check_lengths(passes, order, depths, turns)
+    return turns
+
+
+def turn_samples(turns: tuple[Turn, ...], ds: float) -> dict[str, np.ndarray]:
+    """All turns sampled at once; `turn` gives each sample's turn index."""
+    pieces, poses, owner, last = [], [], [], None
+    for j, turn in enumerate(turns):
+        tp = list(turn.pieces)
+        if tp:
+            chained = chain(tp, *turn.start)
+            pieces += tp
+            poses.append(chained[:-1])
+            owner += [j] * len(tp)
+            last = chained[-1:]
+    if not pieces:
+        return {"x": np.zeros(0), "y": np.zeros(0), "heading": np.zeros(0), "turn": np.zeros(0, int)}
+    smp = sample_pieces(pieces, np.vstack(poses + [last]), ds)
+    owner_arr = np.asarray(owner)
+    return {"x": smp["x"], "y": smp["y"], "heading": smp["heading"], "turn": owner_arr[smp["piece"]]}
+
+
+def turn_slacks(inner: BaseGeometry, turns: tuple[Turn, ...], offsets: np.ndarray, ds: float = CHECK_DS_M) -> np.ndarray:
+    """Per turn, the smallest signed distance of the robots at `offsets` to the boundary of `inner`
+    (negative outside). Turns with no pieces get +inf."""
+    smp = turn_samples(turns, ds)
+    slack = np.full(len(turns), np.inf)
+    if len(smp["x"]) == 0:
+        return slack
+    nx, ny = -np.sin(smp["heading"]), np.cos(smp["heading"])
+    px = (smp["x"][None, :] + offsets[:, None] * nx[None, :]).ravel()
+    py = (smp["y"][None, :] + offsets[:, None] * ny[None, :]).ravel()
+    owner = np.tile(smp["turn"], len(offsets))
+    dist = shapely.distance(inner.boundary, shapely.points(px, py))
+    signed = np.where(shapely.contains_xy(inner, px, py), dist, -dist)
+    np.minimum.at(slack, owner, signed)
+    return slack
+
+
+def pattern_orders(count: int, spacing: float, dyn: TurnDynamics, mode: str) -> dict[str, np.ndarray]:
+    """Candidate visiting orders: back and forth, and racetracks whose jumps clear a half turn."""
+    if count < 2:
+        return {"single pass": boustrophedon(count)}
+    orders = {}
+    if mode in ("auto", "loop", "flat"):
+        orders["back-and-forth"] = boustrophedon(count)
+    if mode in ("auto", "shifted"):
+        needed = math.ceil(u_turn_width(dyn.curvature_1_m, dyn.sharpness_1_m2) / spacing)
+        first = 2 if mode == "auto" else max(2, needed + 1)
+        for h in range(first, max(first, needed + 2) + 1):
+            if 2 * h <= max(count, 4):
+                orders[f"racetrack-{h}"] = racetrack(count, h)
+        if not orders:
+            orders[f"racetrack-{first}"] = racetrack(count, first)
+    return orders
+
+
+def turn_time(turns: tuple[Turn, ...], dyn: TurnDynamics, cruise: float) -> float:
+    """Time in the turns: curved pieces at the turn speed, straight ones at cruise."""
+    t = 0.0
+    for turn in turns:
+        for p in turn.pieces:
+            t += p.length / (cruise if p.k0 == 0 and p.sigma == 0 else dyn.turn_speed_m_s)
+    return t
+
+
+def choose_pattern(passes: Passes, depth: float, dyn: TurnDynamics, mode: str, cruise: float,
+                   only: str | None = None) -> tuple[str, np.ndarray]:
+    """The visiting order whose turns take least time at a uniform headland `depth`."""
+    candidates = pattern_orders(passes.count, passes.spacing_m, dyn, mode)
+    if only is not None and only in candidates:
+        candidates = {only: candidates[only]}
+    best, reasons = None, []
+    for label, order in candidates.items():
+        try:
+            turns = turns_for(passes, order, np.full(len(order) - 1, depth), dyn, mode)
+        except TurnInfeasible as e:
+            reasons.append(str(e))
+            continue
+        t = turn_time(turns, dyn, cruise)
+        if best is None or t < best[0]:
+            best = (t, label, order)
+    if best is None:
+        raise TurnInfeasible(reasons[0] if reasons else "no pattern")
+    return best[1], best[2]
+
+
+def _shorter(passes: Passes, order: np.ndarray, j: int) -> int:
+    p, q = int(order[j]), int(order[j + 1])
+    return p if passes.y1[p] - passes.y0[p] <= passes.y1[q] - passes.y0[q] else q
+
+
+def fit_depths(inner: BaseGeometry, passes: Passes, order: np.ndarray, start: float, dyn: TurnDynamics,
+               mode: str, offsets: np.ndarray, tolerance: float = 0.01) -> tuple[np.ndarray, tuple[Turn, ...]]:
+    """For every turn the shallowest headland (to `tolerance`) that keeps the robots inside `inner`.
+
+    Each turn is solved on its own (its depth trims only the two pass ends it joins): secant steps
+    on slack(depth), safeguarded by bisection between the deepest failing and the shallowest working
+    depth, since turn shapes make the slack jump; coarse samples first, then a check at CHECK_DS_M.
+    A turn whose slack does not improve with depth (it leaves the field sideways) raises
+    TurnInfeasible naming its shorter pass.
+    """
+    n = len(order) - 1
+    ends = passes.endpoints(0.0, order)
+    d = np.full(n, float(start))
+    bad = np.full(n, -np.inf)
+    good = np.full(n, np.inf)
+    slope = np.ones(n)
+    last = np.full(n, np.nan)
+    last_d = np.full(n, np.nan)
+    turns: list[Turn | None] = [None] * n
+    active = np.arange(n)
+    for ds in (1.0, CHECK_DS_M):
+        for _ in range(40):
+            if not len(active):
+                break
+            for j in active:
+                turns[j] = _turn(ends, order, d, j, dyn, mode)
+            slack = turn_slacks(inner, tuple(turns[j] for j in active), offsets, ds)
+            dj = d[active]
+            ok = slack >= 0
+            moved = np.abs(dj - last_d[active]) > 1e-6
+            est = np.where(moved, (slack - last[active]) / np.where(moved, dj - last_d[active], 1.0), slope[active])
+            hopeless = (~ok) & moved & (est < 0.1) & (dj > start + 1.0)
+            if hopeless.any():
+                drop = tuple({_shorter(passes, order, int(j)) for j in active[hopeless]})
+                raise TurnInfeasible("a turn leaves the field sideways", drop)
+            slope[active] = np.clip(est, 0.3, 3.0)
+            last[active], last_d[active] = slack, dj
+            good[active] = np.where(ok & (dj < good[active]), dj, good[active])
+            bad[active] = np.where(~ok, np.maximum(bad[active], dj), bad[active])
+            done = (ok & ((slack < tolerance) | (dj <= 0))) | (good[active] - bad[active] < tolerance)
+            step = dj - slack / slope[active] + np.where(ok, 0.0, 0.002)
+            gj, bj = good[active], bad[active]
+            outside = ~((bj < step) & (step < gj))
+            fallback = np.where(np.isfinite(gj), (bj + gj) / 2, dj + 2 * np.maximum(-slack, 0.05))
+            d[active] = np.where(done, np.where(np.isfinite(gj), gj, dj), np.maximum(np.where(outside, fallback, step), 0.0))
+            active = active[~done]
+        if not np.isfinite(good).all():
+            drop = tuple({_shorter(passes, order, int(j)) for j in np.flatnonzero(~np.isfinite(good))})
+            raise TurnInfeasible("no headland depth keeps this turn inside the field", drop)
+        d = good.copy()
+        fine = turn_slacks(inner, tuple(_turn(ends, order, d, j, dyn, mode) for j in range(n)), offsets, CHECK_DS_M)
+        active = np.flatnonzero(fine < 0)
+        good[active] = np.inf
+        last[:] = np.nan
+    final = tuple(_turn(ends, order, d, j, dyn, mode) for j in range(n))
+    check_lengths(passes, order, d, final)
+    return d, final
+
+
+def side_bulges(passes: Passes, order: np.ndarray, turns: tuple[Turn, ...]) -> tuple[float, float]:
+    """How far the turns at the outermost passes reach beyond them, sideways (low-x, high-x)."""
+    first, last = 0, passes.count - 1
+    pick = [j for j in range(len(turns)) if {int(order[j]), int(order[j + 1])} & {first, last}]
+    smp = turn_samples(tuple(turns[j] for j in pick), 0.1)
+    if len(smp["x"]) == 0:
+        return 0.0, 0.0
+    fx = passes.to_frame(np.column_stack([smp["x"], smp["y"]]))[:, 0]
+    owner = np.asarray(pick)[smp["turn"]]
+    touches_first = np.array([first in (order[j], order[j + 1]) for j in owner])
+    touches_last = np.array([last in (order[j], order[j + 1]) for j in owner])
+    low = float(np.max(passes.x[first] - fx[touches_first], initial=0.0))
+    high = float(np.max(fx[touches_last] - passes.x[last], initial=0.0))
+    return max(low, 0.0), max(high, 0.0)
+
+
+def plan_layout(field: BaseGeometry, name: str, direction: Direction, spacing: float, dyn: TurnDynamics,
+                mode: str, cruise: float, offsets: np.ndarray, margin: float, depth: float | None,
+                start: float, safety: float = 0.02) -> Layout:
+    """Passes whose swaths lie in the field, the visiting order of shortest turn time, and the turn
+    depths: `depth` for every turn, or (None) per turn the shallowest that keeps the robots
+    `margin` inside the field. Room is kept at the sides for turns that bulge beyond the outermost
+    passes. Depths are fitted `safety` metres deeper than needed, as the fit samples the turns
+    coarsely. Raises InputError when nothing fits."""
+    inner = field.buffer(-margin - 0.005)
+    fit_inner = field.buffer(-margin - safety) if depth is None else inner
+    shapely.prepare(inner)
+    shapely.prepare(fit_inner)
+    extremes = np.unique(np.array([offsets.min(), 0.0, offsets.max()]))
+    margins = (0.0, 0.0)
+    guess = start if depth is None else depth
+    label = None
+    dropped: list[float] = []
+    built, error = None, None
+    for _ in range(12):
+        passes = plan_passes(inner, direction, spacing, float(np.abs(offsets).max()), 2 * guess + 1.0, margins).without(dropped)
+        if passes.count == 0:
+            if depth is not None:
+                raise InputError(f"{name}: no pass is longer than the room two headlands of {depth:.2f} m need")
+            raise InputError(f"{name}: no pass of the fleet's {spacing:g} m width fits in the field")
+        try:
+            label, order = choose_pattern(passes, guess, dyn, mode, cruise, label)
+            if passes.count == 1:
+                depths, turns = np.zeros(0), ()
+            elif depth is None:
+                depths, turns = fit_depths(fit_inner, passes, order, guess, dyn, mode, extremes)
+            else:
+                depths = np.full(passes.count - 1, depth)
+                turns = turns_for(passes, order, depths, dyn, mode)
+        except TurnInfeasible as e:
+            drop = list(e.drop)
+            if len(drop) >= passes.count:
+                drop = [min(drop, key=lambda k: passes.y1[k] - passes.y0[k])]
+            if not drop or passes.count <= 1:
+                raise InputError(f"{name}: {e}") from None
+            dropped += [float(passes.x[k]) for k in drop]
+            error = e
+            continue
+        built = Layout(passes, label, order, depths, turns)
+        bulge = side_bulges(passes, order, turns)
+        wanted = tuple(max(m, b + 1e-3) if b > 1e-6 else m for m, b in zip(margins, bulge))
+        if wanted[0] <= margins[0] + 1e-6 and wanted[1] <= margins[1] + 1e-6:
+            break
+        margins = wanted
+    if built is None:
+        raise InputError(f"{name}: {error}; dropping {len(dropped)} passes did not help")
+    layout = built
+    turns = layout.turns
+    if depth is not None and len(turns):
+        worst = float(turn_slacks(inner, turns, offsets).min())
+        if worst < -1e-3:
+            raise InputError(
+                f"{name}: with a headland of {depth:.2f} m the robots come {-worst:.2f} m closer to the field "
+                f"boundary than {margin:g} m (half a working width); use headland_m: auto"
+            )
+    return layout
+
+
+def clearance_violation(inner: BaseGeometry, x: np.ndarray, y: np.ndarray) -> float:
+    """How far the worst sample lies outside `inner` (0 when all are inside)."""
+    inside = shapely.contains_xy(inner, x, y)
+    if inside.all():
+        return 0.0
+    return float(shapely.distance(inner, shapely.points(np.column_stack([x[~inside], y[~inside]]))).max())

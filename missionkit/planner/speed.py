@@ -1,0 +1,33 @@
+"""The virtual robot's speed along its path: cruise on straights, the turn speed on curves, and
+ramps within the acceleration limit so that slowing for a turn starts before it."""
+from __future__ import annotations
+
+import numpy as np
+
+
+def ramp_length(cruise: float, low: float, accel: float) -> float:
+    """Distance to change speed from `low` to `cruise` at `accel` (constant acceleration)."""
+    return max(cruise**2 - low**2, 0.0) / (2 * accel)
+
+
+def speed_profile(s: np.ndarray, curve_starts: np.ndarray, curve_ends: np.ndarray,
+                  cruise: float, turn_speed: float, accel: float) -> np.ndarray:
+    """Speed at arc lengths s: turn_speed inside the curved intervals, cruise far from them, and
+    sqrt(turn_speed² + 2·a·distance) in between (decelerate before, accelerate after)."""
+    v = np.full(s.shape, cruise)
+    if len(curve_starts) == 0:
+        return v
+    nxt = np.searchsorted(curve_starts, s, side="left")
+    prv = np.searchsorted(curve_ends, s, side="right") - 1
+    to_next = np.where(nxt < len(curve_starts), curve_starts[np.minimum(nxt, len(curve_starts) - 1)] - s, np.inf)
+    from_prev = np.where(prv >= 0, s - curve_ends[np.maximum(prv, 0)], np.inf)
+    inside = (np.searchsorted(curve_starts, s, side="right") - 1) == (np.searchsorted(curve_ends, s, side="left"))
+    gap = np.maximum(np.minimum(to_next, from_prev), 0.0)
+    v = np.minimum(v, np.sqrt(turn_speed**2 + 2 * accel * gap))
+    return np.where(inside, turn_speed, v)
+
+
+def time_stamps(s: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """t(s) with dt = 2·ds / (v_i + v_{i+1}), exact under constant acceleration between samples."""
+    dt = 2 * np.diff(s) / (v[:-1] + v[1:])
+    return np.concatenate([[0.0], np.cumsum(dt)])

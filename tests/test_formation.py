@@ -1,0 +1,171 @@
+"""Formation keeping over whole plans: every robot within its limits on every sample, inside the
+field with half a working width to spare, and synchronised with the fleet (eq. 10, 13, 20)."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import shapely
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+from shapely.geometry import MultiPoint, Polygon
+
+from conftest import MONTOLDRE_L93, metric_field, shipped_fleet
+from missionkit.errors import InputError
+from missionkit.field import load_field
+from missionkit.fleet import Robot, Vehicle
+from missionkit.planner.formation import turn_dynamics
+from missionkit.planner.plan import RAMP_DS_M, plan
+from missionkit.constraints import virtual_robot
+
+
+def make_fleet(n, d=1.0, cap=None, speed=2.0, turn="auto", headland=None, accel=1.0, lateral=None):
+    base = shipped_fleet("paper-n4")
+    vehicle = Vehicle(**{**base.vehicle.__dict__, "working_width_m": d, "max_accel_m_s2": accel,
+                         "max_lateral_accel_m_s2": lateral})
+    robots = [Robot(f"r{i}", i, f"udp:127.0.0.1:{14550 + i}") for i in range(1, n + 1)]
+    fleet = base.with_robots(robots).with_plan(max_steer_deg=cap, speed_m_s=speed, turn=turn, headland_m=headland)
+    return fleet.__class__(vehicle, fleet.plan, fleet.robots, None, "<test>")
+
+
+def assert_admissible(p):
+    """Item 4 of the issue on every sample of every robot, plus the inside-the-field guarantee."""
+    veh = p.fleet.vehicle
+    c_max = math.tan(math.radians(veh.max_steer_deg)) / veh.wheelbase_m
+    omega = veh.max_steer_rate_deg_s
+    inner = p.field.polygon.buffer(-veh.working_width_m / 2 + 1e-6)
+    g = p.dynamics.sharpness_1_m2
+    for r in p.robots:
+        assert np.abs(r.curvature).max() <= c_max + 1e-9
+        assert r.speed.max() <= veh.max_speed_m_s + 1e-9
+        assert r.speed.min() >= 0
+        dt = np.diff(r.t)
+        steer = np.degrees(np.arctan(veh.wheelbase_m * r.curvature))
+        assert (np.abs(np.diff(steer)) <= omega * dt * (1 + 1e-6) + 1e-9).all()
+        assert (np.abs(np.diff(r.speed)) <= veh.max_accel_m_s2 * dt * (1 + 1e-6) + 1e-9).all()
+        assert shapely.contains_xy(inner, r.x, r.y).all()
+    v = p.virtual
+    ds = np.hypot(np.diff(v.x), np.diff(v.y))
+    assert (np.abs(np.diff(v.curvature)) <= g * ds * (1 + 1e-4) + 1e-9).all(), "curvature jumps (ds is the chord)"
+    assert np.all(np.diff(v.t) > 0)
+
+
+@pytest.mark.parametrize("fid, fleet", [("F1", "paper-n4"), ("F2", "paper-n4"), ("F3", "paper-n8"),
+                                        ("F4", "paper-n8"), ("F5", "paper-n3"), ("F6", "paper-n3")])
+def test_paper_setups_plan_and_are_admissible(fid, fleet):
+    p = plan(load_field(fid), shipped_fleet(fleet))
+    assert_admissible(p)
+    assert len(p.layout.turns) == p.passes.count - 1
+    assert p.headland_auto and p.headland_m > 0
+
+
+def test_inner_robot_would_outsteer_with_the_papers_g():
+    """n = 8 at 12°: along eq. 20's clothoid the inner robot steers ~5.3x faster than the virtual one."""
+    fleet = shipped_fleet("paper-n8")
+    vr = virtual_robot(fleet)
+    L, c, o = 1.2, vr.curvature_max_1_m, 3.5
+    ci = c / (1 - o * c)
+    factor = 1 / ((1 + (L * ci) ** 2) * (1 - o * c) ** 2)
+    assert 5.0 < factor < 5.6
+    dyn = turn_dynamics(vr, fleet)
+    paper_rate = math.degrees(L * dyn.sharpness_eq20_at_turn_speed_1_m2 * dyn.turn_speed_m_s * factor)
+    assert paper_rate > 4 * 45
+    p = plan(load_field("F3"), fleet)
+    peak = max(ch.max_steer_rate_deg_s for ch in p.checks)
+    assert peak <= 45 * (1 + 1e-6)
+    assert peak > 40, "the sharpness used leaves no steering rate on the table"
+    assert dyn.sharpness_1_m2 < dyn.sharpness_paper_1_m2
+
+
+def test_outer_robot_speed_and_inner_robot_speed_in_a_turn():
+    p = plan(load_field("F3"), shipped_fleet("paper-n8"))
+    k = np.argmax(np.abs(p.virtual.curvature))
+    c, v = p.virtual.curvature[k], p.virtual.speed[k]
+    for r, o in zip(p.robots, p.fleet.offsets_m):
+        assert r.speed[k] == pytest.approx(v * (1 - o * c))
+        assert r.curvature[k] == pytest.approx(c / (1 - o * c))
+
+
+def test_slowing_for_a_turn_starts_before_it():
+    """With a lateral-acceleration limit the turn is slower than cruise: the ramp down at
+    max_accel ends where the turn begins, and every robot keeps within its limits."""
+    fleet = make_fleet(4, speed=2.0, cap=18, lateral=0.5)
+    p = plan(load_field("F5"), fleet)
+    assert_admissible(p)
+    v = p.virtual
+    vt = p.dynamics.turn_speed_m_s
+    c = p.dynamics.curvature_1_m
+    assert vt == pytest.approx(math.sqrt(0.5 / (c * (1 + 1.5 * c))))
+    for r in p.robots:
+        assert (r.speed**2 * np.abs(r.curvature)).max() <= 0.5 * (1 + 1e-6)
+    s = np.concatenate([[0], np.cumsum(np.hypot(np.diff(v.x), np.diff(v.y)))])
+    curved = np.flatnonzero(v.curvature != 0)
+    first = curved[0]
+    slowing = np.flatnonzero((v.speed < 2.0 - 1e-9) & (np.arange(len(v.x)) < first))
+    assert len(slowing) and (v.curvature[slowing] == 0).all()  # the ramp lies on the straight before
+    ramp = (2.0**2 - vt**2) / (2 * 1.0)
+    assert s[first] - s[slowing[0]] == pytest.approx(ramp, abs=RAMP_DS_M + 1e-6)
+    assert v.speed[first] == pytest.approx(vt)
+
+
+def test_fixed_headland_too_small_is_refused():
+    with pytest.raises(InputError, match="headland"):
+        plan(load_field("F3"), shipped_fleet("paper-n8").with_plan(headland_m=1.0))
+
+
+def test_auto_headland_is_the_smallest_that_fits():
+    p = plan(load_field("F4"), shipped_fleet("paper-n8"))
+    from missionkit.planner.layout import turn_slacks, turns_for
+
+    inner = p.field.polygon.buffer(-0.5)
+    offs = np.array([-3.5, 0.0, 3.5])
+    shallower = turns_for(p.passes, p.layout.order, np.maximum(p.layout.depths - 0.1, 0), p.dynamics, "auto")
+    slack = turn_slacks(inner, shallower, offs)
+    deep = p.layout.depths > 0.1
+    assert (slack[deep] < 0).mean() > 0.9, "10 cm less headland puts (almost) every turn outside"
+
+
+@pytest.mark.parametrize("turn", ["loop", "shifted"])
+def test_forced_turn_kinds(turn):
+    p = plan(load_field("F4"), shipped_fleet("paper-n8").with_plan(turn=turn))
+    assert_admissible(p)
+    counts = p.turn_counts
+    assert counts[turn] == sum(counts.values()) if turn == "loop" else counts["shifted"] > counts["loop"]
+
+
+def test_flat_turns_for_passes_wider_than_the_turn():
+    fleet = make_fleet(2, d=6.0)  # R = L(1/tan 30° + Δ/2L) = 5.1 m: passes 12 m apart clear a half turn
+    p = plan(load_field("F1"), fleet.with_plan(turn="flat"))
+    assert_admissible(p)
+    assert p.turn_counts["flat"] == len(p.layout.turns)
+
+
+def test_other_maneuvers_are_refused_not_ignored():
+    with pytest.raises(InputError, match="maneuver"):
+        plan(load_field("F1"), shipped_fleet("paper-n4").with_plan(maneuver="independent"))
+
+
+@st.composite
+def near_convex(draw):
+    k = draw(st.integers(4, 10))
+    r = draw(st.floats(90, 250))
+    angles = np.sort(np.array(draw(st.lists(st.floats(0, 2 * np.pi), min_size=k, max_size=k, unique=True))))
+    radii = np.array(draw(st.lists(st.floats(0.75, 1.0), min_size=k, max_size=k))) * r
+    x0, y0 = MONTOLDRE_L93
+    pts = np.column_stack([x0 + radii * np.cos(angles), y0 + radii * np.sin(angles)])
+    poly = MultiPoint(pts).convex_hull if draw(st.booleans()) else Polygon(pts)
+    return poly
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(poly=near_convex(), n=st.integers(1, 10), cap=st.sampled_from([None, 12.0, 18.0]))
+def test_random_fields_and_fleets_are_admissible(poly, n, cap):
+    if not poly.is_valid or poly.area < 8000 or poly.geom_type != "Polygon":
+        return
+    try:
+        p = plan(metric_field(poly), make_fleet(n, cap=cap))
+    except InputError as e:
+        assert "no" in str(e)  # e.g. a sliver no fleet pass fits in: refused, never wrong
+        return
+    assert_admissible(p)
