@@ -38,6 +38,18 @@ def _scaled_fresnel(u: np.ndarray, sigma: np.ndarray) -> tuple[np.ndarray, np.nd
     return scale * c, scale * s
 
 
+_GL_NODES, _GL_WEIGHTS = np.polynomial.legendre.leggauss(32)
+
+
+def _gauss_legendre(h0, k0, sigma, s) -> tuple[np.ndarray, np.ndarray]:
+    """∫ (cos, sin)(h0 + k0 t + σt²/2) dt over [0, s] by 32-point Gauss-Legendre: for clothoids so
+    gentle (|k0/σ| > 1e4) that the Fresnel form would cancel catastrophically."""
+    t = 0.5 * s[:, None] * (_GL_NODES[None, :] + 1)
+    h = h0[:, None] + k0[:, None] * t + 0.5 * sigma[:, None] * t * t
+    w = 0.5 * s[:, None] * _GL_WEIGHTS[None, :]
+    return (w * np.cos(h)).sum(axis=1), (w * np.sin(h)).sum(axis=1)
+
+
 def displacement(h0, k0, sigma, s) -> tuple[np.ndarray, np.ndarray]:
     """Position after arc length s along a piece starting at the origin with heading h0 (broadcasts)."""
     h0, k0, sigma, s = np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in (h0, k0, sigma, s)))
@@ -54,6 +66,10 @@ def displacement(h0, k0, sigma, s) -> tuple[np.ndarray, np.ndarray]:
         h, k, t = h0[arc], k0[arc], s[arc]
         dx[arc] = (np.sin(h + k * t) - np.sin(h)) / k
         dy[arc] = (np.cos(h) - np.cos(h + k * t)) / k
+    flat = clo & (np.abs(k0) > 1e4 * np.abs(sigma))
+    clo &= ~flat
+    if flat.any():
+        dx[flat], dy[flat] = _gauss_legendre(h0[flat], k0[flat], sigma[flat], s[flat])
     if clo.any():
         m = np.sign(sigma[clo])
         g = np.abs(sigma[clo])
@@ -74,6 +90,9 @@ def _displacement1(h0: float, k0: float, sigma: float, s: float) -> tuple[float,
         if abs(k0) < 1e-12:
             return s * math.cos(h0), s * math.sin(h0)
         return (math.sin(h0 + k0 * s) - math.sin(h0)) / k0, (math.cos(h0) - math.cos(h0 + k0 * s)) / k0
+    if abs(k0) > 1e4 * abs(sigma):
+        x, y = _gauss_legendre(np.array([h0]), np.array([k0]), np.array([sigma]), np.array([s]))
+        return float(x[0]), float(y[0])
     m = 1.0 if sigma > 0 else -1.0
     g = abs(sigma)
     h, k = m * h0, m * k0

@@ -174,8 +174,8 @@ def turn_time(turns: tuple[Turn, ...], dyn: TurnDynamics, cruise: float) -> floa
 
 
 def choose_pattern(passes: Passes, depth: float, dyn: TurnDynamics, mode: str, cruise: float,
-                   only: str | None = None) -> tuple[str, np.ndarray]:
-    """The visiting order whose turns take least time at a uniform headland `depth`."""
+                   only: str | None = None) -> tuple[str, np.ndarray, tuple[Turn, ...]]:
+    """The visiting order whose turns take least time at a uniform headland `depth`, with its turns."""
     candidates = pattern_orders(passes.count, passes.spacing_m, dyn, mode)
     if only is not None and only in candidates:
         candidates = {only: candidates[only]}
@@ -188,10 +188,10 @@ def choose_pattern(passes: Passes, depth: float, dyn: TurnDynamics, mode: str, c
             continue
         t = turn_time(turns, dyn, cruise)
         if best is None or t < best[0]:
-            best = (t, label, order)
+            best = (t, label, order, turns)
     if best is None:
         raise TurnInfeasible(reasons[0] if reasons else "no pattern")
-    return best[1], best[2]
+    return best[1], best[2], best[3]
 
 
 def _shorter(passes: Passes, order: np.ndarray, j: int) -> int:
@@ -227,7 +227,7 @@ def fit_depths(inner: BaseGeometry, passes: Passes, order: np.ndarray, start: fl
                 turns[j] = _turn(ends, order, d, j, dyn, mode)
             slack = turn_slacks(inner, tuple(turns[j] for j in active), offsets, ds)
             dj = d[active]
-            ok = slack >= 0
+            ok = slack >= -1e-9
             moved = np.abs(dj - last_d[active]) > 1e-6
             est = np.where(moved, (slack - last[active]) / np.where(moved, dj - last_d[active], 1.0), slope[active])
             hopeless = (~ok) & moved & (est < 0.1) & (dj > start + 1.0)
@@ -274,6 +274,12 @@ def side_bulges(passes: Passes, order: np.ndarray, turns: tuple[Turn, ...]) -> t
     return max(low, 0.0), max(high, 0.0)
 
 
+def _side_room(margins: tuple[float, float], bulge: tuple[float, float]) -> tuple[float, float]:
+    """Margins grown to the turns' sideways bulge (1 mm to spare), never shrunk."""
+    grown = tuple(max(m, b + 1e-3) if b > m + 1e-6 else m for m, b in zip(margins, bulge))
+    return grown  # type: ignore[return-value]
+
+
 def plan_layout(field: BaseGeometry, name: str, direction: Direction, spacing: float, dyn: TurnDynamics,
                 mode: str, cruise: float, offsets: np.ndarray, margin: float, depth: float | None,
                 start: float, safety: float = 0.02) -> Layout:
@@ -293,13 +299,17 @@ def plan_layout(field: BaseGeometry, name: str, direction: Direction, spacing: f
     dropped: list[float] = []
     built, error = None, None
     for _ in range(12):
-        passes = plan_passes(inner, direction, spacing, float(np.abs(offsets).max()), 2 * guess + 1.0, margins).without(dropped)
+        passes = plan_passes(fit_inner, direction, spacing, float(np.abs(offsets).max()), 2 * guess + 1.0, margins).without(dropped)
         if passes.count == 0:
             if depth is not None:
                 raise InputError(f"{name}: no pass is longer than the room two headlands of {depth:.2f} m need")
             raise InputError(f"{name}: no pass of the fleet's {spacing:g} m width fits in the field")
         try:
-            label, order = choose_pattern(passes, guess, dyn, mode, cruise, label)
+            label, order, turns = choose_pattern(passes, guess, dyn, mode, cruise, label)
+            wanted = _side_room(margins, side_bulges(passes, order, turns))
+            if wanted != margins:
+                margins, dropped = wanted, []
+                continue
             if passes.count == 1:
                 depths, turns = np.zeros(0), ()
             elif depth is None:
@@ -316,12 +326,12 @@ def plan_layout(field: BaseGeometry, name: str, direction: Direction, spacing: f
             dropped += [float(passes.x[k]) for k in drop]
             error = e
             continue
+        wanted = _side_room(margins, side_bulges(passes, order, turns))
+        if wanted != margins:
+            margins, dropped = wanted, []
+            continue
         built = Layout(passes, label, order, depths, turns)
-        bulge = side_bulges(passes, order, turns)
-        wanted = tuple(max(m, b + 1e-3) if b > 1e-6 else m for m, b in zip(margins, bulge))
-        if wanted[0] <= margins[0] + 1e-6 and wanted[1] <= margins[1] + 1e-6:
-            break
-        margins = wanted
+        break
     if built is None:
         raise InputError(f"{name}: {error}; dropping {len(dropped)} passes did not help")
     layout = built
