@@ -69,15 +69,10 @@ def cmd_constraints(args: argparse.Namespace) -> int:
 
 
 def cmd_plan(args: argparse.Namespace) -> int:
-    from missionkit.planner.plan import plan
     from missionkit.plot import plan_png
     from missionkit.report import human_summary, plan_geojson, summary, trajectory_csv
 
-    fleet = load_fleet(args.fleet)
-    field = load_field(args.field, crs=args.crs)
-    if args.headland is not None and not (args.headland >= 0 and math.isfinite(args.headland)):
-        raise InputError(f"--headland: must be a depth in metres >= 0, got {args.headland}")
-    result = plan(field, fleet, headland_m=args.headland)
+    result = _plan_from_args(args)
     out = Path(args.out)
     report = summary(result)
     files = {
@@ -94,6 +89,51 @@ def cmd_plan(args: argparse.Namespace) -> int:
     else:
         print(human_summary(result, report))
         print(f"wrote {', '.join(files)} in {out}")
+    return 0
+
+
+FORMATS = ("waypoints", "plan", "geojson", "kml")
+
+
+def _formats(text: str) -> list[str]:
+    chosen = [f.strip() for f in text.split(",") if f.strip()]
+    unknown = [f for f in chosen if f not in FORMATS]
+    if unknown or not chosen:
+        raise InputError(f"--format: unknown format {', '.join(unknown) or '(none)'}; choose from {', '.join(FORMATS)}")
+    return chosen
+
+
+def _plan_from_args(args: argparse.Namespace):
+    from missionkit.planner.plan import plan
+
+    fleet = load_fleet(args.fleet)
+    field = load_field(args.field, crs=args.crs)
+    if args.headland is not None and not (args.headland >= 0 and math.isfinite(args.headland)):
+        raise InputError(f"--headland: must be a depth in metres >= 0, got {args.headland}")
+    return plan(field, fleet, headland_m=args.headland)
+
+
+def cmd_export(args: argparse.Namespace) -> int:
+    from missionkit.mission.export import export_files
+
+    formats = _formats(args.format)
+    if args.max_items is not None and args.max_items < 3:
+        raise InputError(f"--max-items: must be at least 3, got {args.max_items}")
+    result = _plan_from_args(args)
+    files, lines = export_files(result, formats, args.max_items)
+    out = Path(args.out)
+    for name, data in files.items():
+        write_atomic(out / name, data)
+    print("\n".join(lines))
+    print(f"wrote {len(files)} files in {out}")
+    return 0
+
+
+def cmd_show(args: argparse.Namespace) -> int:
+    from missionkit.mission.formats import read_mission_file
+    from missionkit.mission.summary import describe
+
+    print(describe(read_mission_file(args.file), args.file))
     return 0
 
 
@@ -119,6 +159,20 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--headland", type=float, metavar="M", help="headland depth in metres (overrides the fleet file)")
     s.add_argument("--json", action="store_true", help="print summary.json to stdout")
     s.set_defaults(func=cmd_plan)
+
+    s = sub.add_parser("export", help="write each robot's mission for Mission Planner, QGroundControl, GIS and Google Earth")
+    s.add_argument("--field", required=True, help="built-in field id (F1..F6) or a GeoJSON/KML file")
+    s.add_argument("--fleet", required=True, help="fleet file (path, or a shipped name such as paper-n8)")
+    s.add_argument("--out", required=True, help="output directory")
+    s.add_argument("--format", default=",".join(FORMATS), help="comma-separated: waypoints,plan,geojson,kml (default: all)")
+    s.add_argument("--max-items", type=int, metavar="N", help="mission items per upload (overrides plan.max_mission_items)")
+    s.add_argument("--crs", help="metric CRS to plan in")
+    s.add_argument("--headland", type=float, metavar="M", help="headland depth in metres")
+    s.set_defaults(func=cmd_export)
+
+    s = sub.add_parser("show", help="summarise a .waypoints or .plan mission file")
+    s.add_argument("file", help="a Mission Planner .waypoints or QGroundControl .plan file")
+    s.set_defaults(func=cmd_show)
     return p
 
 

@@ -105,8 +105,9 @@ def trajectory_csv(plan: FleetPlan, traj: Trajectory) -> str:
     return CSV_HEADER + "\n" + "\n".join(rows.tolist()) + "\n"
 
 
-def _to_lonlat(plan: FleetPlan, geom: BaseGeometry) -> dict:
-    return mapping(shapely.transform(geom, lambda xy: np.column_stack(plan.field.to_wgs84(xy[:, 0], xy[:, 1]))))
+def lonlat_geometry(plan: FleetPlan, geom: BaseGeometry) -> BaseGeometry:
+    """A metric geometry of the plan back in WGS84 (x = lon, y = lat)."""
+    return shapely.transform(geom, lambda xy: np.column_stack(plan.field.to_wgs84(xy[:, 0], xy[:, 1])))
 
 
 def _line(plan: FleetPlan, traj: Trajectory) -> list[list[float]]:
@@ -118,7 +119,7 @@ def plan_geojson(plan: FleetPlan) -> dict:
     """The field, the working area, the virtual path and each robot's path, in WGS84."""
     features = [
         {"type": "Feature", "properties": {"kind": "field", "name": plan.field.name}, "geometry": mapping(plan.field.lonlat)},
-        {"type": "Feature", "properties": {"kind": "working_area"}, "geometry": _to_lonlat(plan, plan.working_area)},
+        {"type": "Feature", "properties": {"kind": "working_area"}, "geometry": mapping(lonlat_geometry(plan, plan.working_area))},
         {
             "type": "Feature",
             "properties": {"kind": "virtual", "name": "virtual"},

@@ -1,0 +1,106 @@
+"""missionkit export and show: every format for every robot, loadable, and never half-written."""
+from __future__ import annotations
+
+import json
+import os
+
+os.environ.setdefault("MAVLINK20", "1")
+
+import pytest  # noqa: E402
+from pymavlink import mavwp  # noqa: E402
+
+from missionkit.cli import main  # noqa: E402
+from missionkit.mission.formats import parse_plan, parse_waypoints  # noqa: E402
+
+
+def run(capsys, *argv):
+    code = main(list(argv))
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+@pytest.fixture(scope="module")
+def f3_export(tmp_path_factory):
+    out = tmp_path_factory.mktemp("f3")
+    assert main(["export", "--field", "F3", "--fleet", "paper-n8", "--out", str(out)]) == 0
+    return out
+
+
+def test_export_writes_all_formats_for_all_robots(f3_export):
+    names = {p.name for p in f3_export.iterdir()}
+    for i in range(1, 9):
+        assert f"r{i}.waypoints" in names and f"r{i}.plan" in names
+    assert {"plan.geojson", "plan.kml", "summary.json"} <= names
+    s = json.loads((f3_export / "summary.json").read_text())
+    assert len(s["missions"]) == 8
+    for row in s["missions"]:
+        assert row["waypoints"] <= 1.3 * row["waypoint_lower_bound"]
+        assert row["max_deviation_m"] <= 0.1 + 1e-9
+        assert all(part["items"] <= 655 for part in row["parts"])
+
+
+def test_waypoints_load_in_pymavlink_and_agree_with_the_plan_file(f3_export):
+    for i in (1, 8):
+        path = f3_export / f"r{i}.waypoints"
+        loader = mavwp.MAVWPLoader()
+        assert loader.load(str(path)) > 0
+        ours = parse_waypoints(path.read_text(), str(path))
+        assert loader.count() == len(ours)
+        for k, item in enumerate(ours):
+            w = loader.wp(k)
+            assert (w.command, w.frame) == (item.command, item.frame if k else 0)
+            assert abs(w.x - item.x / 1e7) < 1e-7 and abs(w.y - item.y / 1e7) < 1e-7
+            assert w.param2 == pytest.approx(item.param2)
+        plan_items = parse_plan((f3_export / f"r{i}.plan").read_text(), "plan")
+        assert [(a.command, a.x, a.y, a.param2) for a in plan_items[1:]] == [(b.command, b.x, b.y, b.param2) for b in ours[1:]]
+
+
+def test_split_missions_are_named_by_part(capsys, tmp_path):
+    code, out, _ = run(capsys, "export", "--field", "F1", "--fleet", "paper-n4", "--out", str(tmp_path),
+                       "--max-items", "150", "--format", "waypoints")
+    assert code == 0
+    names = sorted(p.name for p in tmp_path.glob("r1*.waypoints"))
+    assert names[0] == "r1-1.waypoints" and len(names) >= 4
+    assert not (tmp_path / "r1.plan").exists() and not (tmp_path / "plan.kml").exists()
+    for name in names:
+        assert len(parse_waypoints((tmp_path / name).read_text(), name)) <= 150
+
+
+def test_failed_export_leaves_existing_files_whole(capsys, tmp_path, monkeypatch):
+    (tmp_path / "r1.waypoints").write_text("OLD")
+    real = os.replace
+    calls = {"n": 0}
+
+    def flaky(src, dst):
+        calls["n"] += 1
+        if calls["n"] == 3:
+            raise OSError(28, "No space left on device")
+        return real(src, dst)
+
+    monkeypatch.setattr("missionkit.files.os.replace", flaky)
+    code, _, err = run(capsys, "export", "--field", "F5", "--fleet", "paper-n3", "--out", str(tmp_path), "--format", "waypoints")
+    assert code == 1 and "No space left" in err and len(err.strip().splitlines()) == 1
+    for p in tmp_path.iterdir():
+        assert not p.name.endswith(".tmp")
+        text = p.read_text()
+        assert text == "OLD" or text.startswith("QGC WPL 110\n") and text.endswith("\n")
+
+
+def test_show_summarises_a_mission(capsys, f3_export):
+    code, out, _ = run(capsys, "show", str(f3_export / "r1.waypoints"))
+    assert code == 0
+    assert "NAV_WAYPOINT" in out and "DO_CHANGE_SPEED" in out and "path:" in out and "speed:" in out
+    code, out2, _ = run(capsys, "show", str(f3_export / "r1.plan"))
+    assert code == 0 and out2.splitlines()[1:] == out.splitlines()[1:]
+
+
+def test_show_reports_malformed_lines(capsys, tmp_path):
+    bad = tmp_path / "bad.waypoints"
+    bad.write_text("QGC WPL 110\n0\t1\t0\t16\t0\t0\t0\t0\t46.3\t3.4\t0\t1\n1\t0\t3\t16\t0\t0\t0\t0\tabc\t3.4\t0\t1\n")
+    code, _, err = run(capsys, "show", str(bad))
+    assert code == 2 and "line 3" in err and str(bad) in err and len(err.strip().splitlines()) == 1
+
+
+def test_export_rejects_unknown_format(capsys, tmp_path):
+    code, _, err = run(capsys, "export", "--field", "F5", "--fleet", "paper-n3", "--out", str(tmp_path), "--format", "csv")
+    assert code == 2 and "--format" in err
