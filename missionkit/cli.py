@@ -137,6 +137,32 @@ def cmd_show(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_upload(args: argparse.Namespace) -> int:
+    from missionkit.link.report import print_results
+    from missionkit.link.upload import load_params, run_upload
+
+    if args.timeout <= 0 or not math.isfinite(args.timeout):
+        raise InputError(f"--timeout: must be a positive number of seconds, got {args.timeout}")
+    if args.part < 1:
+        raise InputError(f"--part: parts are numbered from 1, got {args.part}")
+    params = load_params(args.params) if args.params else {}
+    result = _plan_from_args(args)
+    results = run_upload(result, part=args.part, max_items=args.max_items, timeout=args.timeout,
+                         any_vehicle=args.any_vehicle, force=args.force, params=params, sitl=args.sitl,
+                         progress=not args.json and sys.stdout.isatty())
+    print_results(results, as_json=args.json)
+    return 0 if all(r.result == "verified" for r in results) else EXIT_FAILED
+
+
+def cmd_sitl(args: argparse.Namespace) -> int:
+    from missionkit.link.upload import serve_mocks
+
+    fleet = load_fleet(args.fleet)
+    serve_mocks(fleet, loss=args.loss, duplicate=args.duplicate, reorder=args.reorder, latency=args.latency,
+                seed=args.seed, request_int=args.request_int, capacity=args.capacity)
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="missionkit", description=__doc__)
     sub = p.add_subparsers(dest="command", required=True)
@@ -169,6 +195,32 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--crs", help="metric CRS to plan in")
     s.add_argument("--headland", type=float, metavar="M", help="headland depth in metres")
     s.set_defaults(func=cmd_export)
+
+    s = sub.add_parser("upload", help="plan, build and upload every robot's mission, and prove each by reading it back")
+    s.add_argument("--field", required=True, help="built-in field id (F1..F6) or a GeoJSON/KML file")
+    s.add_argument("--fleet", required=True, help="fleet file (path, or a shipped name such as paper-n8)")
+    s.add_argument("--timeout", type=float, default=10.0, help="seconds to wait for each vehicle's HEARTBEAT (default 10)")
+    s.add_argument("--part", type=int, default=1, help="which part of split missions to upload (default 1)")
+    s.add_argument("--max-items", type=int, metavar="N", help="mission items per upload (overrides plan.max_mission_items)")
+    s.add_argument("--params", metavar="FILE", help="ArduPilot .parm file to set on every robot before uploading")
+    s.add_argument("--any-vehicle", action="store_true", help="accept vehicles that are not ground rovers")
+    s.add_argument("--force", action="store_true", help="upload even to a vehicle armed in AUTO")
+    s.add_argument("--sitl", action="store_true", help="start a mock ArduPilot Rover on each robot's connection first")
+    s.add_argument("--json", action="store_true", help="print the results as JSON")
+    s.add_argument("--crs", help="metric CRS to plan in")
+    s.add_argument("--headland", type=float, metavar="M", help="headland depth in metres")
+    s.set_defaults(func=cmd_upload)
+
+    s = sub.add_parser("sitl", help="run one mock ArduPilot Rover per robot of a fleet until interrupted")
+    s.add_argument("--fleet", required=True, help="fleet file (path, or a shipped name such as paper-n8)")
+    s.add_argument("--loss", type=float, default=0.0, help="probability of losing a message, each direction")
+    s.add_argument("--duplicate", type=float, default=0.0, help="probability of duplicating a message")
+    s.add_argument("--reorder", type=float, default=0.0, help="probability of delivering a message late")
+    s.add_argument("--latency", type=float, default=0.0, help="added latency in seconds")
+    s.add_argument("--seed", type=int, default=0, help="seed of the fault injection")
+    s.add_argument("--request-int", action="store_true", help="request items with MISSION_REQUEST_INT, not the legacy MISSION_REQUEST")
+    s.add_argument("--capacity", type=int, default=1312, help="mission items the mock holds (default 1312, SITL's)")
+    s.set_defaults(func=cmd_sitl)
 
     s = sub.add_parser("show", help="summarise a .waypoints or .plan mission file")
     s.add_argument("file", help="a Mission Planner .waypoints or QGroundControl .plan file")

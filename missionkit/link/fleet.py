@@ -1,0 +1,283 @@
+"""Upload to n vehicles at once: one receive loop per connection, dispatching by source system to
+per-vehicle jobs (heartbeat checks, parameters, upload, read-back), each a state machine."""
+from __future__ import annotations
+
+import hashlib
+import math
+import os
+import threading
+import time
+from dataclasses import dataclass
+from typing import Callable
+
+os.environ.setdefault("MAVLINK20", "1")
+from pymavlink import mavutil  # noqa: E402
+from pymavlink.dialects.v20 import ardupilotmega as mav  # noqa: E402
+
+from missionkit.errors import InputError  # noqa: E402
+from missionkit.fleet import Fleet, Robot  # noqa: E402
+from missionkit.link.transfer import Download, Upload, compare  # noqa: E402
+from missionkit.mission.item import MissionItem  # noqa: E402
+
+GCS_SYSTEM = 255
+GCS_COMPONENT = mav.MAV_COMP_ID_MISSIONPLANNER
+ROVER_INITIALISING = 16
+ROVER_AUTO = 10
+PARAM_RETRY_S = 1.0
+PARAM_RETRIES = 5
+
+Progress = Callable[[str, str, int, int], None]
+
+
+@dataclass(frozen=True)
+class RobotResult:
+    """One robot's upload: `verified` only when the read-back matched what was sent."""
+
+    robot: str
+    sysid: int
+    items: int
+    result: str
+    error: str | None
+    seconds: float
+
+    def as_dict(self) -> dict:
+        return {"robot": self.robot, "sysid": self.sysid, "items": self.items, "result": self.result,
+                "error": self.error, "seconds": round(self.seconds, 3)}
+
+
+class RobotJob:
+    """Everything done for one robot, in order: wait for a HEARTBEAT, check the vehicle, wait out
+    INITIALISING, set parameters, upload, download and compare. Fed messages from its sysid."""
+
+    def __init__(self, robot: Robot, items: list[MissionItem], params: dict[str, float], timeout: float,
+                 any_vehicle: bool, force: bool, progress: Progress | None, now: float):
+        self.robot = robot
+        self.items = items
+        self.params = dict(params)
+        self.timeout = timeout
+        self.any_vehicle = any_vehicle
+        self.force = force
+        self.progress = progress
+        self.started = now
+        self.phase = "heartbeat"
+        self.deadline = now + timeout
+        self.error: str | None = None
+        self.finished: float | None = None
+        self.machine = None
+        self.component = 1
+        self._param_queue = list(self.params)
+        self._param_sent = 0.0
+        self._param_tries = 0
+
+    @property
+    def done(self) -> bool:
+        return self.finished is not None
+
+    def _fail(self, now: float, message: str) -> list:
+        self.error, self.finished, self.phase = message, now, "failed"
+        self._report(0, 1)
+        return []
+
+    def _report(self, done: int, total: int) -> None:
+        if self.progress:
+            self.progress(self.robot.name, self.phase, done, total)
+
+    def _where(self) -> str:
+        return f"{self.robot.name} (sysid {self.robot.sysid}, {self.robot.connection})"
+
+    def feed(self, msg, now: float) -> list:
+        if self.done:
+            return []
+        kind = msg.get_type()
+        if kind == "HEARTBEAT" and msg.autopilot != mav.MAV_AUTOPILOT_INVALID:
+            out = self._heartbeat(msg, now)
+            if out is not None:
+                return out
+        if self.phase == "params" and kind == "PARAM_VALUE":
+            return self._param_value(msg, now)
+        if self.phase in ("upload", "verify") and self.machine is not None:
+            out = self.machine.feed(msg, now)
+            return out + self._advance(now)
+        return []
+
+    def _heartbeat(self, msg, now: float) -> list | None:
+        if self.phase == "heartbeat":
+            self.component = msg.get_srcComponent()
+            if msg.type != mav.MAV_TYPE_GROUND_ROVER and not self.any_vehicle:
+                return self._fail(now, f"{self._where()} is not a ground rover (MAV_TYPE {msg.type}); use --any-vehicle")
+            armed = bool(msg.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED)
+            if armed and msg.custom_mode == ROVER_AUTO and not self.force:
+                return self._fail(now, f"{self._where()} is armed in AUTO, driving the mission to be replaced; use --force")
+            self.phase = "initialising"
+            self.deadline = now + self.timeout
+        if self.phase == "initialising":
+            if msg.custom_mode == ROVER_INITIALISING:
+                return []
+            return self._start_params(now)
+        return None
+
+    def _start_params(self, now: float) -> list:
+        self.phase = "params"
+        return self._next_param(now)
+
+    def _next_param(self, now: float) -> list:
+        if not self._param_queue:
+            return self._start_upload(now)
+        name = self._param_queue[0]
+        self._param_sent, self._param_tries = now, 0
+        self._report(len(self.params) - len(self._param_queue), max(len(self.params), 1))
+        return [self._param_set(name)]
+
+    def _param_set(self, name: str):
+        return mav.MAVLink_param_set_message(self.robot.sysid, self.component, name.encode(), float(self.params[name]),
+                                             mav.MAV_PARAM_TYPE_REAL32)
+
+    def _param_value(self, msg, now: float) -> list:
+        name = msg.param_id if isinstance(msg.param_id, str) else msg.param_id.decode(errors="replace")
+        name = name.rstrip("\x00")
+        if not self._param_queue or name != self._param_queue[0]:
+            return []
+        want = float(self.params[name])
+        if not math.isclose(msg.param_value, want, rel_tol=1e-6, abs_tol=1e-6):
+            return self._fail(now, f"{self._where()} kept {name} = {msg.param_value:g}, not {want:g}")
+        self._param_queue.pop(0)
+        return self._next_param(now)
+
+    def _start_upload(self, now: float) -> list:
+        self.phase = "upload"
+        self.machine = Upload(self.items, self.robot.sysid, self.component, gcs_system=GCS_SYSTEM)
+        self._report(0, len(self.items))
+        return self.machine.start(now)
+
+    def _advance(self, now: float) -> list:
+        m = self.machine
+        self._report(m.progress if self.phase == "upload" else m.progress, len(self.items))
+        if not m.done:
+            return []
+        if self.phase == "upload":
+            if not m.outcome.ok and m.outcome.code is not None:
+                return self._fail(now, f"{self._where()}: upload refused: {m.outcome.message}")
+            self.upload_note = None if m.outcome.ok else m.outcome.message
+            self.phase = "verify"
+            self.machine = Download(self.robot.sysid, self.component, gcs_system=GCS_SYSTEM)
+            return self.machine.start(now)
+        if not m.outcome.ok:
+            note = f" (upload: {self.upload_note})" if getattr(self, "upload_note", None) else ""
+            return self._fail(now, f"{self._where()}: read-back failed: {m.outcome.message}{note}")
+        diff = compare(self.items, m.outcome.items)
+        if diff is not None:
+            return self._fail(now, f"{self._where()}: read-back does not match: {diff}")
+        self.finished, self.phase = now, "verified"
+        self._report(len(self.items), len(self.items))
+        return []
+
+    def tick(self, now: float) -> list:
+        if self.done:
+            return []
+        if self.phase == "heartbeat" and now > self.deadline:
+            return self._fail(now, f"no HEARTBEAT from {self._where()} within {self.timeout:g} s")
+        if self.phase == "initialising" and now > self.deadline:
+            return self._fail(now, f"{self._where()} is still INITIALISING after {self.timeout:g} s")
+        if self.phase == "params" and now - self._param_sent > PARAM_RETRY_S:
+            self._param_tries += 1
+            if self._param_tries > PARAM_RETRIES:
+                return self._fail(now, f"{self._where()} has no parameter {self._param_queue[0]} (PARAM_SET not confirmed)")
+            self._param_sent = now
+            return [self._param_set(self._param_queue[0])]
+        if self.phase in ("upload", "verify") and self.machine is not None:
+            return self.machine.tick(now) + self._advance(now)
+        return []
+
+    def result(self) -> RobotResult:
+        ok = self.phase == "verified"
+        end = self.finished if self.finished is not None else time.monotonic()
+        return RobotResult(self.robot.name, self.robot.sysid, len(self.items), "verified" if ok else "failed",
+                           None if ok else (self.error or "did not finish"), end - self.started)
+
+
+def signing_key(fleet: Fleet) -> bytes | None:
+    """sha256 of the passphrase in the environment variable the fleet file names, or None."""
+    if fleet.signing is None:
+        return None
+    phrase = os.environ.get(fleet.signing.key_env)
+    if not phrase:
+        raise InputError(f"{fleet.source}: signing.key_env: environment variable {fleet.signing.key_env} is not set")
+    return hashlib.sha256(phrase.encode()).digest()
+
+
+class Link:
+    """One MAVLink connection: a 1 Hz ground-station HEARTBEAT and one receive loop for its jobs."""
+
+    def __init__(self, connection: str, jobs: list[RobotJob], key: bytes | None):
+        self.connection = connection
+        self.jobs = {j.robot.sysid: j for j in jobs}
+        try:
+            self.conn = mavutil.mavlink_connection(connection, source_system=GCS_SYSTEM, source_component=GCS_COMPONENT,
+                                                   dialect="ardupilotmega", autoreconnect=False)
+        except Exception as e:  # noqa: BLE001 - pymavlink raises many kinds for a bad endpoint
+            self.conn = None
+            for j in jobs:
+                j._fail(time.monotonic(), f"cannot open {connection} for {j.robot.name}: {e}")
+            return
+        if key is not None:
+            self.conn.setup_signing(key, sign_outgoing=True, allow_unsigned_callback=None)
+        self._beat = 0.0
+
+    def _send(self, msgs: list) -> None:
+        for m in msgs:
+            try:
+                self.conn.mav.send(m)
+            except OSError:
+                pass
+
+    def run(self, stop_at: float) -> None:
+        if self.conn is None:
+            return
+        try:
+            while time.monotonic() < stop_at and not all(j.done for j in self.jobs.values()):
+                now = time.monotonic()
+                if now - self._beat >= 1.0:
+                    self._beat = now
+                    self._send([mav.MAVLink_heartbeat_message(mav.MAV_TYPE_GCS, mav.MAV_AUTOPILOT_INVALID, 0, 0,
+                                                              mav.MAV_STATE_ACTIVE, 3)])
+                self.conn.select(0.005)
+                while True:
+                    try:
+                        msg = self.conn.recv_msg()
+                    except (OSError, ConnectionError):
+                        msg = None
+                    if msg is None:
+                        break
+                    if msg.get_type() == "BAD_DATA":
+                        continue
+                    job = self.jobs.get(msg.get_srcSystem())
+                    if job is not None:
+                        self._send(job.feed(msg, time.monotonic()))
+                for job in self.jobs.values():
+                    self._send(job.tick(time.monotonic()))
+        finally:
+            now = time.monotonic()
+            for j in self.jobs.values():
+                if not j.done:
+                    j._fail(now, f"{j._where()}: gave up after {now - j.started:.0f} s")
+            self.conn.close()
+
+
+def upload_fleet(fleet: Fleet, missions: dict[str, list[MissionItem]], timeout: float = 10.0,
+                 any_vehicle: bool = False, force: bool = False, params: dict[str, float] | None = None,
+                 progress: Progress | None = None, limit_s: float = 600.0) -> list[RobotResult]:
+    """Upload every robot's mission concurrently and prove each by reading it back. One robot
+    failing never stops the others; results come in the fleet's order."""
+    key = signing_key(fleet)
+    now = time.monotonic()
+    jobs = [RobotJob(r, missions[r.name], params or {}, timeout, any_vehicle, force, progress, now) for r in fleet.robots]
+    by_conn: dict[str, list[RobotJob]] = {}
+    for j in jobs:
+        by_conn.setdefault(j.robot.connection, []).append(j)
+    links = [Link(c, js, key) for c, js in by_conn.items()]
+    threads = [threading.Thread(target=link.run, args=(now + limit_s,), daemon=True) for link in links]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    return [j.result() for j in jobs]

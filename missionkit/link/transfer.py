@@ -1,0 +1,279 @@
+"""The MAVLink mission protocol for one vehicle, as state machines fed by messages and clock ticks
+(so one receive loop can drive many vehicles): upload, download and clear."""
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass
+
+import numpy as np
+
+os.environ.setdefault("MAVLINK20", "1")
+from pymavlink.dialects.v20 import ardupilotmega as mav  # noqa: E402
+
+from missionkit.mission.item import MissionItem  # noqa: E402
+
+HANDSHAKE_TIMEOUT_S = 1.5
+ITEM_TIMEOUT_S = 0.25
+RETRIES = 5
+ITEM_RETRIES = 40
+
+RESULT_TEXT = {
+    mav.MAV_MISSION_ACCEPTED: "accepted",
+    mav.MAV_MISSION_ERROR: "the vehicle reported a generic mission error",
+    mav.MAV_MISSION_UNSUPPORTED_FRAME: "the vehicle does not support an item's coordinate frame",
+    mav.MAV_MISSION_UNSUPPORTED: "the vehicle does not support a command or the mission type",
+    mav.MAV_MISSION_NO_SPACE: "the vehicle has no space for this mission",
+    mav.MAV_MISSION_INVALID: "an item has an invalid parameter",
+    mav.MAV_MISSION_INVALID_PARAM1: "an item's param1 is invalid",
+    mav.MAV_MISSION_INVALID_PARAM2: "an item's param2 is invalid",
+    mav.MAV_MISSION_INVALID_PARAM3: "an item's param3 is invalid",
+    mav.MAV_MISSION_INVALID_PARAM4: "an item's param4 is invalid",
+    mav.MAV_MISSION_INVALID_PARAM5_X: "an item's latitude (param5/x) is invalid",
+    mav.MAV_MISSION_INVALID_PARAM6_Y: "an item's longitude (param6/y) is invalid",
+    mav.MAV_MISSION_INVALID_PARAM7: "an item's altitude (param7) is invalid",
+    mav.MAV_MISSION_INVALID_SEQUENCE: "an item arrived out of sequence",
+    mav.MAV_MISSION_DENIED: "the vehicle denied the transfer (another ground station is transferring a mission)",
+    mav.MAV_MISSION_OPERATION_CANCELLED: "the vehicle cancelled the transfer (it timed out waiting for items)",
+}
+
+
+def result_message(code: int, count: int | None = None, capacity: int | None = None) -> str:
+    """A clear sentence for a MAV_MISSION_RESULT; NO_SPACE says how many items fit."""
+    text = RESULT_TEXT.get(code, f"unknown MAV_MISSION_RESULT {code}")
+    if code == mav.MAV_MISSION_NO_SPACE:
+        room = f"it takes at most {capacity} items" if capacity else "it takes fewer items (or is still initialising)"
+        sent = f" for {count} items" if count is not None else ""
+        text = f"the vehicle has no space{sent}: {room}; split the mission with --max-items"
+    return text
+
+
+@dataclass(frozen=True)
+class Outcome:
+    """How a transfer ended: `ok`, the MAV_MISSION_RESULT code when the vehicle gave one, a sentence,
+    and for downloads the items read back."""
+
+    ok: bool
+    code: int | None
+    message: str
+    items: tuple[MissionItem, ...] = ()
+
+
+def item_message(item: MissionItem, target_system: int, target_component: int, mission_type: int = 0):
+    """MISSION_ITEM_INT for one item (never the lossy float MISSION_ITEM)."""
+    return mav.MAVLink_mission_item_int_message(
+        target_system, target_component, item.seq, item.frame, item.command, item.current, item.autocontinue,
+        item.param1, item.param2, item.param3, item.param4, item.x, item.y, item.z, mission_type)
+
+
+def item_from_message(msg) -> MissionItem:
+    """A MissionItem from MISSION_ITEM_INT (or MISSION_ITEM, its float twin, rounded to 1e-7°)."""
+    x, y = msg.x, msg.y
+    if msg.get_type() == "MISSION_ITEM":
+        x, y = int(round(x * 1e7)), int(round(y * 1e7))
+    return MissionItem(msg.seq, msg.command, msg.frame, msg.param1, msg.param2, msg.param3, msg.param4,
+                       int(x), int(y), msg.z, msg.current, msg.autocontinue)
+
+
+class _Machine:
+    """Shared timing: resend the last message after `timeout` without progress, `retries` times."""
+
+    def __init__(self, target_system: int, target_component: int, mission_type: int, retries: int):
+        self.target_system = target_system
+        self.target_component = target_component
+        self.mission_type = mission_type
+        self.retries = retries
+        self.outcome: Outcome | None = None
+        self._last = None
+        self._deadline = math.inf
+        self._timeout = HANDSHAKE_TIMEOUT_S
+        self._tries = 0
+        self._allowed = retries
+        self.progress = 0
+
+    @property
+    def done(self) -> bool:
+        return self.outcome is not None
+
+    def _send(self, msg, now: float, timeout: float, progressed: bool = True, retries: int | None = None) -> list:
+        self._last, self._timeout, self._deadline = msg, timeout, now + timeout
+        if progressed:
+            self._tries = 0
+            self._allowed = self.retries if retries is None else retries
+        return [msg]
+
+    def _finish(self, ok: bool, code: int | None, message: str, items: tuple[MissionItem, ...] = ()) -> list:
+        self.outcome = Outcome(ok, code, message, items)
+        self._deadline = math.inf
+        return []
+
+    def _mine(self, msg) -> bool:
+        return (msg.get_srcSystem() == self.target_system
+                and getattr(msg, "mission_type", 0) == self.mission_type
+                and getattr(msg, "target_system", None) in (None, 0, 255, self.gcs_system))
+
+    gcs_system = 255
+
+    def tick(self, now: float) -> list:
+        """Resend on timeout; give up after the retries (timeouts are not errors until then)."""
+        if self.done or now < self._deadline:
+            return []
+        self._tries += 1
+        if self._tries > self._allowed:
+            return self._finish(False, None, self._timeout_message())
+        return self._send(self._last, now, self._timeout, progressed=False)
+
+    def _timeout_message(self) -> str:
+        return "no answer from the vehicle"
+
+
+class Upload(_Machine):
+    """MISSION_COUNT → answer every MISSION_REQUEST and MISSION_REQUEST_INT with MISSION_ITEM_INT
+    (again when requested twice) → MISSION_ACK. INVALID_SEQUENCE is not an error (ArduPilot goes on)."""
+
+    def __init__(self, items: list[MissionItem], target_system: int, target_component: int = 1,
+                 mission_type: int = 0, retries: int = RETRIES, gcs_system: int = 255):
+        super().__init__(target_system, target_component, mission_type, retries)
+        self.items = list(items)
+        self.gcs_system = gcs_system
+        self.requested: set[int] = set()
+
+    def start(self, now: float) -> list:
+        msg = mav.MAVLink_mission_count_message(self.target_system, self.target_component, len(self.items), self.mission_type)
+        return self._send(msg, now, HANDSHAKE_TIMEOUT_S)
+
+    def feed(self, msg, now: float) -> list:
+        if self.done or not self._mine(msg):
+            return []
+        kind = msg.get_type()
+        if kind in ("MISSION_REQUEST", "MISSION_REQUEST_INT"):
+            seq = msg.seq
+            if not 0 <= seq < len(self.items):
+                return []
+            self.requested.add(seq)
+            self.progress = max(self.progress, seq)
+            return self._send(item_message(self.items[seq], self.target_system, self.target_component, self.mission_type),
+                              now, ITEM_TIMEOUT_S, retries=ITEM_RETRIES)
+        if kind == "MISSION_ACK":
+            if msg.type == mav.MAV_MISSION_INVALID_SEQUENCE:
+                return []
+            if msg.type == mav.MAV_MISSION_ACCEPTED:
+                if len(self.requested) < len(self.items):
+                    return []
+                self.progress = len(self.items)
+                return self._finish(True, msg.type, "accepted")
+            return self._finish(False, msg.type, result_message(msg.type, len(self.items)))
+        return []
+
+    def _timeout_message(self) -> str:
+        if not self.requested:
+            return "the vehicle never requested an item (no answer to MISSION_COUNT)"
+        return f"the vehicle stopped requesting items after item {max(self.requested)} of {len(self.items)}"
+
+
+class Download(_Machine):
+    """MISSION_REQUEST_LIST → MISSION_COUNT → MISSION_REQUEST_INT for each seq → MISSION_ITEM_INT →
+    our MISSION_ACK. Duplicates and stray items are ignored; a lost answer is asked for again."""
+
+    def __init__(self, target_system: int, target_component: int = 1, mission_type: int = 0,
+                 retries: int = RETRIES, gcs_system: int = 255):
+        super().__init__(target_system, target_component, mission_type, retries)
+        self.gcs_system = gcs_system
+        self.count: int | None = None
+        self.received: dict[int, MissionItem] = {}
+
+    def start(self, now: float) -> list:
+        msg = mav.MAVLink_mission_request_list_message(self.target_system, self.target_component, self.mission_type)
+        return self._send(msg, now, HANDSHAKE_TIMEOUT_S)
+
+    def _request(self, seq: int, now: float) -> list:
+        msg = mav.MAVLink_mission_request_int_message(self.target_system, self.target_component, seq, self.mission_type)
+        return self._send(msg, now, ITEM_TIMEOUT_S, retries=ITEM_RETRIES)
+
+    def feed(self, msg, now: float) -> list:
+        if self.done or not self._mine(msg):
+            return []
+        kind = msg.get_type()
+        if kind == "MISSION_COUNT" and self.count is None:
+            self.count = msg.count
+            if self.count == 0:
+                return self._finish_ok(now)
+            return self._request(0, now)
+        if kind in ("MISSION_ITEM_INT", "MISSION_ITEM") and self.count is not None:
+            expected = len(self.received)
+            if msg.seq != expected:
+                return []
+            self.received[msg.seq] = item_from_message(msg)
+            self.progress = len(self.received)
+            if len(self.received) == self.count:
+                return self._finish_ok(now)
+            return self._request(expected + 1, now)
+        if kind == "MISSION_ACK" and msg.type != mav.MAV_MISSION_ACCEPTED and msg.type != mav.MAV_MISSION_INVALID_SEQUENCE:
+            return self._finish(False, msg.type, result_message(msg.type))
+        return []
+
+    def _finish_ok(self, now: float) -> list:
+        ack = mav.MAVLink_mission_ack_message(self.target_system, self.target_component, mav.MAV_MISSION_ACCEPTED, self.mission_type)
+        items = tuple(self.received[i] for i in range(self.count or 0))
+        self._finish(True, mav.MAV_MISSION_ACCEPTED, "read back", items)
+        return [ack]
+
+    def _timeout_message(self) -> str:
+        if self.count is None:
+            return "the vehicle did not answer MISSION_REQUEST_LIST"
+        return f"the vehicle stopped sending items after {len(self.received)} of {self.count}"
+
+
+class Clear(_Machine):
+    """MISSION_CLEAR_ALL → MISSION_ACK."""
+
+    def __init__(self, target_system: int, target_component: int = 1, mission_type: int = 0,
+                 retries: int = RETRIES, gcs_system: int = 255):
+        super().__init__(target_system, target_component, mission_type, retries)
+        self.gcs_system = gcs_system
+
+    def start(self, now: float) -> list:
+        msg = mav.MAVLink_mission_clear_all_message(self.target_system, self.target_component, self.mission_type)
+        return self._send(msg, now, HANDSHAKE_TIMEOUT_S)
+
+    def feed(self, msg, now: float) -> list:
+        if self.done or not self._mine(msg) or msg.get_type() != "MISSION_ACK":
+            return []
+        return self._finish(msg.type == mav.MAV_MISSION_ACCEPTED, msg.type, result_message(msg.type))
+
+
+def _f32(v: float) -> np.float32:
+    return np.float32(v)
+
+
+POSITION_FRAMES = {0, 3, 5, 6, 10, 11}
+
+
+def _same_params(a: MissionItem, b: MissionItem, n: int) -> bool:
+    pa = (a.param1, a.param2, a.param3, a.param4)[:n]
+    pb = (b.param1, b.param2, b.param3, b.param4)[:n]
+    return all((math.isnan(p) and math.isnan(q)) or _f32(p) == _f32(q) for p, q in zip(pa, pb))
+
+
+def compare(sent: list[MissionItem], read: tuple[MissionItem, ...]) -> str | None:
+    """None when the read-back mission holds what was sent (seq 0 excepted: ArduPilot reads back its
+    own home), else the first difference. Compared as ArduPilot stores items: positions exactly,
+    altitude to the centimetre, params as float32; NAV_WAYPOINT keeps param1 only, and items
+    without a position read back with frame 0 and no coordinates."""
+    if len(sent) != len(read):
+        return f"the vehicle holds {len(read)} items, {len(sent)} were sent"
+    for a, b in zip(sent[1:], read[1:]):
+        ok = a.seq == b.seq and a.command == b.command
+        if a.frame in POSITION_FRAMES:
+            ok = ok and (a.x, a.y, a.frame) == (b.x, b.y, b.frame) and abs(a.z - b.z) < 0.011
+            ok = ok and _same_params(a, b, 1 if a.command == 16 else 4)
+        else:
+            ok = ok and _same_params(a, b, 3)
+        if not ok:
+            return f"item {a.seq} differs: sent {_show(a)}, read back {_show(b)}"
+    return None
+
+
+def _show(i: MissionItem) -> str:
+    return (f"cmd {i.command} frame {i.frame} params {i.param1:g},{i.param2:g},{i.param3:g},{i.param4:g} "
+            f"at {i.x},{i.y},{i.z:g}")

@@ -1,0 +1,136 @@
+"""`missionkit upload` and `missionkit sitl` in Python: plan -> missions -> fleet upload, optionally
+against mock autopilots started on the robots' own connections."""
+from __future__ import annotations
+
+import math
+import re
+import time
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Iterator
+
+from missionkit.errors import InputError
+from missionkit.fleet import Fleet, parse_connection
+from missionkit.link.fleet import RobotResult, upload_fleet
+from missionkit.link.report import progress_bars
+from missionkit.mission.item import MissionItem
+from missionkit.mission.items import build_missions
+from missionkit.planner.plan import FleetPlan
+
+_PARAM_NAME = re.compile(r"^[A-Z][A-Z0-9_]{0,15}$")
+
+
+def load_params(path: str | Path) -> dict[str, float]:
+    """An ArduPilot .parm file: `NAME VALUE` (or `NAME,VALUE`) per line, `#` comments."""
+    source = str(path)
+    try:
+        text = Path(path).read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as e:
+        raise InputError(f"{source}: cannot read parameter file: {getattr(e, 'strerror', None) or e}") from None
+    params: dict[str, float] = {}
+    for n, raw in enumerate(text.splitlines(), start=1):
+        line = raw.split("#", 1)[0].strip()
+        if not line:
+            continue
+        fields = re.split(r"[\s,]+", line)
+        if len(fields) != 2:
+            raise InputError(f"{source}: line {n}: expected 'NAME VALUE', got {raw.strip()!r}")
+        name, value = fields
+        if not _PARAM_NAME.match(name):
+            raise InputError(f"{source}: line {n}: {name!r} is not an ArduPilot parameter name (A-Z, 0-9, _; 16 at most)")
+        try:
+            v = float(value)
+        except ValueError:
+            raise InputError(f"{source}: line {n}: {name} value {value!r} is not a number") from None
+        if not math.isfinite(v):
+            raise InputError(f"{source}: line {n}: {name} value {value!r} is not finite")
+        params[name] = v
+    if not params:
+        raise InputError(f"{source}: no parameters in the file")
+    return params
+
+
+def mission_items(plan: FleetPlan, part: int, max_items: int | None) -> dict[str, list[MissionItem]]:
+    """Part `part` of every robot's mission."""
+    out = {}
+    for rm in build_missions(plan, max_items):
+        if part > len(rm.missions):
+            raise InputError(f"--part {part}: {rm.robot}'s mission has only {len(rm.missions)} part(s)")
+        out[rm.robot] = list(rm.missions[part - 1].items)
+    return out
+
+
+def _mock_endpoint(connection: str) -> str:
+    """The address a mock must serve so that the ground station's `connection` reaches it."""
+    scheme, host, port = parse_connection(connection)
+    if scheme == "tcp":
+        return f"tcp:{host}:{port}"
+    if scheme == "udpout":
+        return f"udp:{host}:{port}"
+    raise InputError(f"{connection}: --sitl serves tcp: and udpout: connections only (a mock cannot call a listening ground station)")
+
+
+@contextmanager
+def mocks_for(fleet: Fleet, **options) -> Iterator[list]:
+    """One mock ArduPilot Rover per robot on the robot's own connection (robots sharing a connection
+    share one endpoint, distinct sysids), stopped on exit."""
+    from sitl.mock import MockRover
+    from sitl.transport import Hub
+
+    hubs: dict[str, object] = {}
+    mocks = []
+    try:
+        for r in fleet.robots:
+            endpoint = _mock_endpoint(r.connection)
+            if endpoint not in hubs:
+                try:
+                    hubs[endpoint] = Hub(endpoint)
+                except OSError as e:
+                    raise InputError(f"{r.connection}: cannot serve a mock for {r.name} there: {e.strerror or e}") from None
+            mocks.append(MockRover(sysid=r.sysid, hub=hubs[endpoint], **options).start())
+        yield mocks
+    finally:
+        for m in reversed(mocks):
+            m.stop()
+        for hub in hubs.values():
+            hub.stop()
+
+
+def run_upload(plan: FleetPlan, part: int = 1, max_items: int | None = None, timeout: float = 10.0,
+               any_vehicle: bool = False, force: bool = False, params: dict[str, float] | None = None,
+               sitl: bool = False, progress: bool = False) -> list[RobotResult]:
+    """Build every robot's mission and upload part `part` to all robots at once, proving each by
+    read-back; with `sitl`, against mocks started on the robots' connections."""
+    missions = mission_items(plan, part, max_items)
+    robots = [r.name for r in plan.fleet.robots]
+
+    def go() -> list[RobotResult]:
+        with progress_bars(robots, progress) as update:
+            return upload_fleet(plan.fleet, missions, timeout=timeout, any_vehicle=any_vehicle, force=force,
+                                params=params, progress=update)
+
+    if not sitl:
+        return go()
+    with mocks_for(plan.fleet):
+        return go()
+
+
+def serve_mocks(fleet: Fleet, loss: float = 0.0, duplicate: float = 0.0, reorder: float = 0.0,
+                latency: float = 0.0, seed: int = 0, request_int: bool = False, capacity: int = 1312) -> None:
+    """Run one mock per robot until interrupted (Ctrl-C)."""
+    for name, p in (("--loss", loss), ("--duplicate", duplicate), ("--reorder", reorder)):
+        if not 0 <= p <= 1:
+            raise InputError(f"{name}: a probability in [0, 1], got {p}")
+    if latency < 0 or capacity < 1:
+        raise InputError("--latency must be >= 0 and --capacity >= 1")
+    options = dict(loss_in=loss, loss_out=loss, duplicate_in=duplicate, duplicate_out=duplicate, reorder_in=reorder,
+                   reorder_out=reorder, latency_in_s=latency, latency_out_s=latency, seed=seed,
+                   request_int=request_int, capacity=capacity)
+    with mocks_for(fleet, **options):
+        for r in fleet.robots:
+            print(f"{r.name}: mock ArduPilot Rover sysid {r.sysid} on {r.connection}", flush=True)
+        try:
+            while True:
+                time.sleep(0.5)
+        except KeyboardInterrupt:
+            pass
