@@ -11,6 +11,8 @@ from missionkit.field import Field, field_from_lonlat
 from missionkit.fleet import Fleet, load_fleet
 from missionkit.resources import missions_dir
 
+pytest_plugins = ["sitl.fixture"]
+
 MONTOLDRE_L93 = (733200.0, 6582000.0)
 
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import hashlib
 import math
 import os
-import threading
+import select
 import time
 from dataclasses import dataclass
 from typing import Callable
@@ -23,8 +23,8 @@ GCS_SYSTEM = 255
 GCS_COMPONENT = mav.MAV_COMP_ID_MISSIONPLANNER
 ROVER_INITIALISING = 16
 ROVER_AUTO = 10
-PARAM_RETRY_S = 1.0
-PARAM_RETRIES = 5
+PARAM_RETRY_S = 0.5
+PARAM_RETRIES = 4
 
 Progress = Callable[[str, str, int, int], None]
 
@@ -101,13 +101,14 @@ class RobotJob:
         return []
 
     def _heartbeat(self, msg, now: float) -> list | None:
-        if self.phase == "heartbeat":
-            self.component = msg.get_srcComponent()
+        if self.phase in ("heartbeat", "initialising", "params"):
             if msg.type != mav.MAV_TYPE_GROUND_ROVER and not self.any_vehicle:
                 return self._fail(now, f"{self._where()} is not a ground rover (MAV_TYPE {msg.type}); use --any-vehicle")
             armed = bool(msg.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED)
             if armed and msg.custom_mode == ROVER_AUTO and not self.force:
                 return self._fail(now, f"{self._where()} is armed in AUTO, driving the mission to be replaced; use --force")
+        if self.phase == "heartbeat":
+            self.component = msg.get_srcComponent()
             self.phase = "initialising"
             self.deadline = now + self.timeout
         if self.phase == "initialising":
@@ -230,37 +231,62 @@ class Link:
             except OSError:
                 pass
 
-    def run(self, stop_at: float) -> None:
-        if self.conn is None:
-            return
-        try:
-            while time.monotonic() < stop_at and not all(j.done for j in self.jobs.values()):
-                now = time.monotonic()
-                if now - self._beat >= 1.0:
-                    self._beat = now
-                    self._send([mav.MAVLink_heartbeat_message(mav.MAV_TYPE_GCS, mav.MAV_AUTOPILOT_INVALID, 0, 0,
-                                                              mav.MAV_STATE_ACTIVE, 3)])
-                self.conn.select(0.005)
-                while True:
-                    try:
-                        msg = self.conn.recv_msg()
-                    except (OSError, ConnectionError):
-                        msg = None
-                    if msg is None:
-                        break
-                    if msg.get_type() == "BAD_DATA":
-                        continue
-                    job = self.jobs.get(msg.get_srcSystem())
-                    if job is not None:
-                        self._send(job.feed(msg, time.monotonic()))
-                for job in self.jobs.values():
-                    self._send(job.tick(time.monotonic()))
-        finally:
-            now = time.monotonic()
-            for j in self.jobs.values():
-                if not j.done:
-                    j._fail(now, f"{j._where()}: gave up after {now - j.started:.0f} s")
+    @property
+    def done(self) -> bool:
+        return self.conn is None or all(j.done for j in self.jobs.values())
+
+    def fileno(self) -> int | None:
+        fd = getattr(self.conn, "fd", None)
+        return fd if isinstance(fd, int) and fd >= 0 else None
+
+    def service(self, now: float) -> None:
+        """Send the 1 Hz heartbeat, dispatch every message waiting, tick every job."""
+        if now - self._beat >= 1.0:
+            self._beat = now
+            self._send([mav.MAVLink_heartbeat_message(mav.MAV_TYPE_GCS, mav.MAV_AUTOPILOT_INVALID, 0, 0,
+                                                      mav.MAV_STATE_ACTIVE, 3)])
+        while True:
+            try:
+                msg = self.conn.recv_msg()
+            except (OSError, ConnectionError):
+                msg = None
+            if msg is None:
+                break
+            if msg.get_type() == "BAD_DATA":
+                continue
+            job = self.jobs.get(msg.get_srcSystem())
+            if job is not None:
+                self._send(job.feed(msg, time.monotonic()))
+        for job in self.jobs.values():
+            self._send(job.tick(time.monotonic()))
+
+    def close(self) -> None:
+        now = time.monotonic()
+        for j in self.jobs.values():
+            if not j.done:
+                j._fail(now, f"{j._where()}: gave up after {now - j.started:.0f} s")
+        if self.conn is not None:
             self.conn.close()
+
+
+def run_links(links: list[Link], stop_at: float) -> None:
+    """One receive loop over every link: select on their sockets, service the ready ones (and all
+    of them every few milliseconds, for timeouts and heartbeats)."""
+    try:
+        live = [link for link in links if link.conn is not None]
+        while live and time.monotonic() < stop_at:
+            fds = [link.fileno() for link in live]
+            if all(fd is not None for fd in fds):
+                select.select(fds, [], [], 0.005)
+            else:
+                time.sleep(0.002)
+            now = time.monotonic()
+            for link in live:
+                link.service(now)
+            live = [link for link in live if not link.done]
+    finally:
+        for link in links:
+            link.close()
 
 
 def upload_fleet(fleet: Fleet, missions: dict[str, list[MissionItem]], timeout: float = 10.0,
@@ -275,9 +301,5 @@ def upload_fleet(fleet: Fleet, missions: dict[str, list[MissionItem]], timeout: 
     for j in jobs:
         by_conn.setdefault(j.robot.connection, []).append(j)
     links = [Link(c, js, key) for c, js in by_conn.items()]
-    threads = [threading.Thread(target=link.run, args=(now + limit_s,), daemon=True) for link in links]
-    for t in threads:
-        t.start()
-    for t in threads:
-        t.join()
+    run_links(links, now + limit_s)
     return [j.result() for j in jobs]

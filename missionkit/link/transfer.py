@@ -16,7 +16,8 @@ from missionkit.mission.item import MissionItem  # noqa: E402
 HANDSHAKE_TIMEOUT_S = 1.5
 ITEM_TIMEOUT_S = 0.25
 RETRIES = 5
-ITEM_RETRIES = 40
+ITEM_PATIENCE_S = 10.0
+MIN_ITEM_TIMEOUT_S = 0.05
 
 RESULT_TEXT = {
     mav.MAV_MISSION_ACCEPTED: "accepted",
@@ -89,14 +90,32 @@ class _Machine:
         self._timeout = HANDSHAKE_TIMEOUT_S
         self._tries = 0
         self._allowed = retries
+        self._srtt: float | None = None
+        self._sent_at: float | None = None
         self.progress = 0
 
     @property
     def done(self) -> bool:
         return self.outcome is not None
 
+    def _item_timeout(self) -> float:
+        """The spec's 250 ms per item, shortened to 4 round trips on a link measured to be faster."""
+        return ITEM_TIMEOUT_S if self._srtt is None else min(ITEM_TIMEOUT_S, max(MIN_ITEM_TIMEOUT_S, 4 * self._srtt))
+
+    def _patience(self) -> int:
+        """Resends allowed per item: as many as fit in ITEM_PATIENCE_S (the vehicle itself gives up
+        after 8 s), whatever the timeout."""
+        return math.ceil(ITEM_PATIENCE_S / self._item_timeout())
+
+    def _sample(self, now: float) -> None:
+        if self._sent_at is not None and self._tries == 0:
+            rtt = now - self._sent_at
+            self._srtt = rtt if self._srtt is None else 0.875 * self._srtt + 0.125 * rtt
+        self._sent_at = None
+
     def _send(self, msg, now: float, timeout: float, progressed: bool = True, retries: int | None = None) -> list:
         self._last, self._timeout, self._deadline = msg, timeout, now + timeout
+        self._sent_at = now if progressed else None
         if progressed:
             self._tries = 0
             self._allowed = self.retries if retries is None else retries
@@ -150,20 +169,44 @@ class Upload(_Machine):
             seq = msg.seq
             if not 0 <= seq < len(self.items):
                 return []
+            if seq in self.requested and seq < max(self.requested):
+                return []
+            self._sample(now)
             self.requested.add(seq)
             self.progress = max(self.progress, seq)
-            return self._send(item_message(self.items[seq], self.target_system, self.target_component, self.mission_type),
-                              now, ITEM_TIMEOUT_S, retries=ITEM_RETRIES)
+            last = seq == len(self.items) - 1
+            return self._send(self._item(seq), now, HANDSHAKE_TIMEOUT_S / 3 if last else self._item_timeout(),
+                              retries=RETRIES if last else self._patience())
         if kind == "MISSION_ACK":
             if msg.type == mav.MAV_MISSION_INVALID_SEQUENCE:
                 return []
+            complete = len(self.requested) == len(self.items)
             if msg.type == mav.MAV_MISSION_ACCEPTED:
-                if len(self.requested) < len(self.items):
+                if not complete:
                     return []
                 self.progress = len(self.items)
                 return self._finish(True, msg.type, "accepted")
+            if msg.type == mav.MAV_MISSION_ERROR:
+                # ArduPilot's answer to an item when no upload is in progress: it finished (and its
+                # ACCEPTED was lost) or gave up; only reading the mission back tells which
+                return self._finish(False, None, "the vehicle answered MISSION_ERROR before its final ACK")
             return self._finish(False, msg.type, result_message(msg.type, len(self.items)))
         return []
+
+    def _item(self, seq: int):
+        return item_message(self.items[seq], self.target_system, self.target_component, self.mission_type)
+
+    def _ahead(self) -> list:
+        """The item after the highest requested: what the vehicle wants when its request was lost
+        (ArduPilot takes any item whose seq it expects, requested or not)."""
+        nxt = max(self.requested, default=-1) + 1
+        return [self._item(nxt)] if self.requested and nxt < len(self.items) else []
+
+    def tick(self, now: float) -> list:
+        """On a timeout in the item phase resend the last item requested and the one after it:
+        whichever of the two messages was lost, the vehicle gets the item it expects."""
+        out = super().tick(now)
+        return out + self._ahead() if out and self.requested else out
 
     def _timeout_message(self) -> str:
         if not self.requested:
@@ -188,7 +231,7 @@ class Download(_Machine):
 
     def _request(self, seq: int, now: float) -> list:
         msg = mav.MAVLink_mission_request_int_message(self.target_system, self.target_component, seq, self.mission_type)
-        return self._send(msg, now, ITEM_TIMEOUT_S, retries=ITEM_RETRIES)
+        return self._send(msg, now, self._item_timeout(), retries=self._patience())
 
     def feed(self, msg, now: float) -> list:
         if self.done or not self._mine(msg):
@@ -203,12 +246,14 @@ class Download(_Machine):
             expected = len(self.received)
             if msg.seq != expected:
                 return []
+            self._sample(now)
             self.received[msg.seq] = item_from_message(msg)
             self.progress = len(self.received)
             if len(self.received) == self.count:
                 return self._finish_ok(now)
             return self._request(expected + 1, now)
-        if kind == "MISSION_ACK" and msg.type != mav.MAV_MISSION_ACCEPTED and msg.type != mav.MAV_MISSION_INVALID_SEQUENCE:
+        if kind == "MISSION_ACK" and msg.type in (mav.MAV_MISSION_DENIED, mav.MAV_MISSION_UNSUPPORTED,
+                                                  mav.MAV_MISSION_NO_SPACE):
             return self._finish(False, msg.type, result_message(msg.type))
         return []
 

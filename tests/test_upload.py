@@ -1,0 +1,238 @@
+"""Fleet upload against the SITL-compatible mock autopilot, on loopback: every robot verified by
+read-back, or failed with a clear reason while the others go on."""
+from __future__ import annotations
+
+import json
+import time
+
+import pytest
+
+from missionkit.field import load_field
+from missionkit.fleet import Robot, Signing, load_fleet, parse_fleet
+from missionkit.link.fleet import upload_fleet
+from missionkit.mission.item import MissionItem
+from missionkit.planner.plan import plan
+from missionkit.mission.items import build_missions
+from sitl.fixture import fleet_dict
+from sitl.fleet import start_mocks, start_shared_udp, stop_all
+from sitl.mock import MockRover
+
+
+def items(n: int, lat0: int = 463368000, lon0: int = 34304000) -> list[MissionItem]:
+    home = MissionItem(0, 16, 0, x=lat0, y=lon0, current=1)
+    body = []
+    for i in range(1, n):
+        if i % 5 == 1:
+            body.append(MissionItem(i, 178, 2, param1=1.0, param2=round(1.0 + 0.01 * i, 2), param3=-1.0))
+        else:
+            body.append(MissionItem(i, 16, 3, x=lat0 + 37 * i, y=lon0 + 53 * i))
+    return [home] + body
+
+
+def stored(mock: MockRover) -> list[tuple]:
+    return [(i.seq, i.command, i.x, i.y, round(i.param2, 4)) for i in mock.mission_items]
+
+
+def sent(mission: list[MissionItem]) -> list[tuple]:
+    return [(i.seq, i.command, i.x, i.y, round(i.param2, 4)) for i in mission]
+
+
+@pytest.fixture
+def mocks(request):
+    options = getattr(request, "param", {})
+    started = start_mocks(options.pop("n", 2), init_seconds=0.2, **options)
+    yield started
+    stop_all(started)
+
+
+def fleet_for(mocks, **plan) -> object:
+    data = fleet_dict([m.gcs_connection for m in mocks])
+    data["plan"].update(plan)
+    return parse_fleet(data, "<test>")
+
+
+def test_f3_with_eight_robots_uploads_and_verifies_concurrently():
+    mocks = start_mocks(8, init_seconds=0.2)
+    try:
+        p = plan(load_field("F3"), load_fleet("paper-n8"))
+        missions = {rm.robot: list(rm.missions[0].items) for rm in build_missions(p)}
+        fleet = p.fleet.with_robots([Robot(r.name, r.sysid, m.gcs_connection) for r, m in zip(p.fleet.robots, mocks)])
+        t = time.monotonic()
+        results = upload_fleet(fleet, missions, timeout=5)
+        elapsed = time.monotonic() - t
+    finally:
+        stop_all(mocks)
+    assert [r.result for r in results] == ["verified"] * 8, [r.error for r in results]
+    for r, m in zip(results, mocks):
+        assert r.items == len(missions[r.robot]) and r.error is None
+        assert stored(m)[1:] == sent(missions[r.robot])[1:]
+    assert elapsed < 30
+
+
+@pytest.mark.parametrize("request_int", [False, True])
+def test_legacy_and_int_requests_both_work(request_int):
+    mocks = start_mocks(1, init_seconds=0.1, request_int=request_int)
+    try:
+        mission = items(60)
+        [res] = upload_fleet(fleet_for(mocks), {"r1": mission}, timeout=5)
+        kinds = set(mocks[0].received_types)
+    finally:
+        stop_all(mocks)
+    assert res.result == "verified", res.error
+    assert "MISSION_ITEM_INT" in kinds and "MISSION_ITEM" not in kinds
+
+
+def test_lossy_link_with_duplicates_and_reordering_still_verifies_exactly():
+    faults = dict(loss_in=0.2, loss_out=0.2, duplicate_in=0.1, duplicate_out=0.1, reorder_in=0.1, reorder_out=0.1)
+    mocks = [MockRover("tcp:127.0.0.1:0", sysid=s, init_seconds=0.1, seed=s, **faults).start() for s in (1, 2)]
+    try:
+        mission = items(80)
+        results = upload_fleet(fleet_for(mocks), {"r1": mission, "r2": mission}, timeout=10)
+        for m in mocks:
+            assert stored(m)[1:] == sent(mission)[1:]  # nothing lost, nothing duplicated
+    finally:
+        stop_all(mocks)
+    assert [r.result for r in results] == ["verified", "verified"], [r.error for r in results]
+
+
+def test_no_space_is_explained_and_the_others_succeed():
+    small = MockRover("tcp:127.0.0.1:0", sysid=1, init_seconds=0.1, capacity=50).start()
+    big = MockRover("tcp:127.0.0.1:0", sysid=2, init_seconds=0.1).start()
+    try:
+        r1, r2 = upload_fleet(fleet_for([small, big]), {"r1": items(80), "r2": items(80)}, timeout=5)
+    finally:
+        stop_all([small, big])
+    assert r1.result == "failed" and "no space" in r1.error and "--max-items" in r1.error
+    assert r2.result == "verified"
+
+
+def test_denied_while_another_ground_station_uploads():
+    from pymavlink import mavutil
+
+    mocks = start_mocks(2, init_seconds=0.1)
+    other = mavutil.mavlink_connection(mocks[0].gcs_connection, source_system=250)
+    try:
+        time.sleep(0.3)
+        other.mav.mission_count_send(1, 1, 400, 0)  # starts an upload and never feeds it
+        time.sleep(0.2)
+        r1, r2 = upload_fleet(fleet_for(mocks), {"r1": items(30), "r2": items(30)}, timeout=5)
+    finally:
+        other.close()
+        stop_all(mocks)
+    assert r1.result == "failed" and "denied" in r1.error.lower()
+    assert r2.result == "verified"
+
+
+def test_silent_vehicle_is_named_and_the_others_succeed():
+    silent = MockRover("tcp:127.0.0.1:0", sysid=1, loss_out=1.0).start()
+    good = MockRover("tcp:127.0.0.1:0", sysid=2, init_seconds=0.1).start()
+    try:
+        r1, r2 = upload_fleet(fleet_for([silent, good]), {"r1": items(20), "r2": items(20)}, timeout=1.5)
+    finally:
+        stop_all([silent, good])
+    assert r1.result == "failed"
+    assert "no HEARTBEAT" in r1.error and "sysid 1" in r1.error and silent.gcs_connection in r1.error
+    assert r2.result == "verified"
+
+
+def test_reboot_mid_upload_is_reported_never_counted():
+    mocks = [MockRover("tcp:127.0.0.1:0", sysid=1, init_seconds=0.1, reboot_after_items=40).start()]
+    try:
+        [res] = upload_fleet(fleet_for(mocks), {"r1": items(120)}, timeout=5)
+    finally:
+        stop_all(mocks)
+    assert res.result == "failed" and res.error
+
+
+def test_vehicle_armed_in_auto_is_refused_unless_forced():
+    mocks = [MockRover("tcp:127.0.0.1:0", sysid=1, init_seconds=0.1, armed_auto=True).start()]
+    try:
+        [refused] = upload_fleet(fleet_for(mocks), {"r1": items(10)}, timeout=3)
+        [forced] = upload_fleet(fleet_for(mocks), {"r1": items(10)}, timeout=3, force=True)
+    finally:
+        stop_all(mocks)
+    assert refused.result == "failed" and "armed in AUTO" in refused.error and "--force" in refused.error
+    assert forced.result == "verified"
+
+
+def test_parameters_are_set_and_confirmed_and_unknown_ones_named():
+    mocks = start_mocks(1, init_seconds=0.1)
+    try:
+        [ok] = upload_fleet(fleet_for(mocks), {"r1": items(10)}, params={"PSC_POS_P": 1.0, "WP_SPEED": 2.0}, timeout=3)
+        assert mocks[0].params["PSC_POS_P"] == pytest.approx(1.0)
+        [bad] = upload_fleet(fleet_for(mocks), {"r1": items(10)}, params={"NO_SUCH_PARAM": 1.0}, timeout=3)
+    finally:
+        stop_all(mocks)
+    assert ok.result == "verified"
+    assert bad.result == "failed" and "NO_SUCH_PARAM" in bad.error
+
+
+def test_several_vehicles_on_one_udp_port():
+    mocks = start_shared_udp(3, init_seconds=0.1)
+    try:
+        fleet = fleet_for(mocks)
+        assert len({r.connection for r in fleet.robots}) == 1
+        results = upload_fleet(fleet, {f"r{i}": items(40 + i) for i in (1, 2, 3)}, timeout=5)
+        for i, m in enumerate(mocks, start=1):
+            assert len(m.mission_items) == 40 + i
+    finally:
+        stop_all(mocks)
+    assert [r.result for r in results] == ["verified"] * 3, [r.error for r in results]
+
+
+def test_upload_cli_main_job_with_sitl(capsys, tmp_path):
+    import socket
+
+    from missionkit.cli import main
+
+    def free() -> int:
+        s = socket.socket()
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+        s.close()
+        return port
+
+    data = fleet_dict([f"tcp:127.0.0.1:{free()}" for _ in range(3)])
+    data["plan"]["max_steer_deg"] = 21
+    path = tmp_path / "fleet.json.yaml"
+    import yaml
+
+    path.write_text(yaml.safe_dump(data))
+    code = main(["upload", "--field", "F5", "--fleet", str(path), "--sitl", "--json"])
+    out = json.loads(capsys.readouterr().out)
+    assert code == 0
+    assert [r["result"] for r in out] == ["verified"] * 3
+    assert set(out[0]) == {"robot", "sysid", "items", "result", "error", "seconds"}
+
+
+def test_an_independent_autopilot_receives_the_upload_exactly():
+    """MAVSDK's MissionRawServer (a C++ MAVLink implementation, configured as an autopilot)."""
+    import socket
+
+    from mavsdk import ComponentType, Configuration, Mavsdk
+    from mavsdk.plugins.mission_raw_server import MissionRawServer
+
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind(("127.0.0.1", 0))
+    port = s.getsockname()[1]
+    s.close()
+    cfg = Configuration.create_with_component_type(ComponentType.AUTOPILOT)
+    sdk = Mavsdk(cfg)
+    try:
+        sdk.add_any_connection(f"udpin://127.0.0.1:{port}")
+        server = MissionRawServer(sdk.server_component())
+        got = []
+        server.subscribe_incoming_mission(lambda result, plan, _: got.append((result, plan)))
+        data = fleet_dict([f"udpout:127.0.0.1:{port}"])
+        data["robots"][0]["sysid"] = cfg.system_id
+        mission = items(120)
+        [res] = upload_fleet(parse_fleet(data, "<mavsdk>"), {"r1": mission}, timeout=5, any_vehicle=True)
+        deadline = time.monotonic() + 3
+        while not got and time.monotonic() < deadline:
+            time.sleep(0.05)
+    finally:
+        sdk.destroy()
+    assert res.result == "verified", res.error
+    assert len(got) == 1 and int(got[0][0]) == 1  # MissionRawServerResult.SUCCESS
+    received = [(i.seq, i.command, i.frame, i.x, i.y, round(i.param2, 4)) for i in got[0][1].mission_items]
+    assert received == [(i.seq, i.command, i.frame, i.x, i.y, round(i.param2, 4)) for i in mission]
