@@ -85,6 +85,7 @@ class MockRover:
         params: Mapping[str, float] | None = None,
         param_errors: bool = False,
         hub: Hub | None = None,
+        signing_key: bytes | None = None,
     ) -> None:
         if not 1 <= sysid <= 255:
             raise ValueError(f"sysid must be 1..255, got {sysid}")
@@ -106,7 +107,8 @@ class MockRover:
         self._params = ParamTable({**{n: sysid for n in SYSID_NAMES}, "INITIAL_MODE": initial_mode, **(params or {})})
         self._mission = MissionServer(self, MissionConfig(
             capacity, request_int, item_resend_s, upload_timeout_s, answer_legacy_request_with_int))
-        self._hub = hub if hub is not None else Hub(connection)
+        self.signing_key = signing_key if hub is None else hub.signing_key
+        self._hub = hub if hub is not None else Hub(connection, signing_key)
         self._links: dict[Peer, _Link] = {}
         self._received: deque[Received] = deque(maxlen=_LOG_MAX)
         self._sent: deque[Sent] = deque(maxlen=_LOG_MAX)
@@ -312,7 +314,7 @@ class MockRover:
         link = self._links.get(peer)
         if link is None:
             base = f"{self.seed}:{self._sysid}:{peer.ordinal}"
-            link = _Link(Packer(self._sysid, COMPID), FaultLine(self.faults_out, base + ":out"),
+            link = _Link(Packer(self._sysid, COMPID, self.signing_key), FaultLine(self.faults_out, base + ":out"),
                          FaultLine(self.faults_in, base + ":in"))
             self._links[peer] = link
         return link

@@ -47,7 +47,8 @@ def parse_serving(connection: str) -> tuple[str, str, int]:
 class Hub:
     """Owns the listening socket and the thread; hands every message to every attached vehicle."""
 
-    def __init__(self, connection: str) -> None:
+    def __init__(self, connection: str, signing_key: bytes | None = None) -> None:
+        self.signing_key = signing_key
         self.kind, self.host, port = parse_serving(connection)
         family, socktype, proto, _, addr = socket.getaddrinfo(
             self.host, port, type=socket.SOCK_STREAM if self.kind == "tcp" else socket.SOCK_DGRAM)[0]
@@ -155,7 +156,7 @@ class Hub:
             conn, addr = self._sock.accept()
             conn.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
             conn.settimeout(1.0)
-            peer = Peer(next(self._ordinals), addr, conn)
+            peer = Peer(next(self._ordinals), addr, conn, wire.new_parser(self.signing_key))
             with self._lock:
                 self._peers[conn] = peer
             self._sel.register(conn, selectors.EVENT_READ, peer)
@@ -167,7 +168,7 @@ class Hub:
         with self._lock:
             peer = self._peers.get(addr)
             if peer is None:
-                peer = self._peers[addr] = Peer(next(self._ordinals), addr)
+                peer = self._peers[addr] = Peer(next(self._ordinals), addr, parser=wire.new_parser(self.signing_key))
         self._dispatch(peer, data)
 
     def _on_tcp_readable(self, peer: Peer) -> None:

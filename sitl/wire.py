@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import os
+import time
 
 os.environ.setdefault("MAVLINK20", "1")
 
@@ -10,13 +11,23 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink2  # noqa: E402
 Message = mavlink2.MAVLink_message
 
 
-class Packer:
-    """Packs messages from one (sysid, compid) onto one link, numbering them like the real stack does."""
+def signing_timestamp() -> int:
+    """MAVLink 2 signing time: 10 µs units since 2015-01-01 UTC."""
+    return int((time.time() - 1420070400) * 1e5)
 
-    def __init__(self, sysid: int, compid: int = 1) -> None:
+
+class Packer:
+    """Packs messages from one (sysid, compid) onto one link, numbering them like the real stack does;
+    signed when a 32-byte signing key is given."""
+
+    def __init__(self, sysid: int, compid: int = 1, key: bytes | None = None) -> None:
         self._frames: list[bytes] = []
         self._mav = mavlink2.MAVLink(self, srcSystem=sysid, srcComponent=compid)
         self._mav.robust_parsing = True
+        if key is not None:
+            self._mav.signing.secret_key = key
+            self._mav.signing.sign_outgoing = True
+            self._mav.signing.timestamp = signing_timestamp()
 
     def write(self, frame: bytes) -> None:
         """Called by pymavlink's MAVLink.send with each packed frame."""
@@ -34,10 +45,14 @@ class Packer:
         self._mav.srcSystem = sysid
 
 
-def new_parser() -> mavlink2.MAVLink:
-    """A robust parser for one incoming byte stream (one TCP client or one UDP peer)."""
+def new_parser(key: bytes | None = None) -> mavlink2.MAVLink:
+    """A robust parser for one incoming byte stream (one TCP client or one UDP peer); with a signing
+    key, unsigned or badly signed messages are dropped, as ArduPilot does once signing is set up."""
     mav = mavlink2.MAVLink(None, srcSystem=0, srcComponent=0)
     mav.robust_parsing = True
+    if key is not None:
+        mav.signing.secret_key = key
+        mav.signing.timestamp = signing_timestamp() - 60 * 100000
     return mav
 
 

@@ -104,3 +104,37 @@ def test_show_reports_malformed_lines(capsys, tmp_path):
 def test_export_rejects_unknown_format(capsys, tmp_path):
     code, _, err = run(capsys, "export", "--field", "F5", "--fleet", "paper-n3", "--out", str(tmp_path), "--format", "csv")
     assert code == 2 and "--format" in err
+
+
+def test_mavproxy_loads_the_exported_file_into_an_autopilot(f3_export, tmp_path):
+    """MAVProxy (`wp load`, PyPI mavproxy) reads our .waypoints and uploads it to the mock unchanged."""
+    import shutil
+    import subprocess
+    import sys
+    import time
+
+    from sitl.mock import MockRover
+
+    exe = shutil.which("mavproxy.py") or str(__import__("pathlib").Path(sys.executable).parent / "mavproxy.py")
+    path = f3_export / "r2.waypoints"
+    expected = parse_waypoints(path.read_text(), str(path))
+    mock = MockRover("tcp:127.0.0.1:0", sysid=1, init_seconds=0.2).start()
+    proc = subprocess.Popen([exe, f"--master={mock.gcs_connection}", "--target-system=1", "--non-interactive",
+                             "--default-modules=wp", f"--cmd=wp load {path}"], cwd=tmp_path,
+                            stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+    try:
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline and (len(mock.mission_items) < len(expected) or mock.receiving):
+            time.sleep(0.05)
+        got = mock.mission_items
+    finally:
+        proc.terminate()
+        out = proc.communicate(timeout=20)[0].decode(errors="replace")
+        mock.stop()
+    assert f"Loaded {len(expected)} waypoints" in out, out[-500:]
+    assert len(got) == len(expected)
+    for a, b in zip(got[1:], expected[1:]):
+        assert (a.seq, a.command) == (b.seq, b.command)
+        # MAVProxy goes through float degrees and truncates to 1e-7 (the notes' int() pitfall): one unit
+        assert abs(a.x - b.x) <= 1 and abs(a.y - b.y) <= 1
+        assert abs(a.param2 - b.param2) < 1e-6

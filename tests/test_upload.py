@@ -236,3 +236,44 @@ def test_an_independent_autopilot_receives_the_upload_exactly():
     assert len(got) == 1 and int(got[0][0]) == 1  # MissionRawServerResult.SUCCESS
     received = [(i.seq, i.command, i.frame, i.x, i.y, round(i.param2, 4)) for i in got[0][1].mission_items]
     assert received == [(i.seq, i.command, i.frame, i.x, i.y, round(i.param2, 4)) for i in mission]
+
+
+def test_signed_upload_succeeds_and_unsigned_traffic_is_ignored(monkeypatch):
+    import hashlib
+
+    from pymavlink import mavutil
+
+    monkeypatch.setenv("MK_TEST_KEY", "correct horse battery staple")
+    key = hashlib.sha256(b"correct horse battery staple").digest()
+    signed = MockRover("tcp:127.0.0.1:0", sysid=1, init_seconds=0.1, signing_key=key).start()
+    unsigned = MockRover("tcp:127.0.0.1:0", sysid=2, init_seconds=0.1).start()
+    try:
+        fleet = fleet_for([signed, unsigned])
+        fleet = fleet.__class__(fleet.vehicle, fleet.plan, fleet.robots, Signing("MK_TEST_KEY"), fleet.source)
+        r1, r2 = upload_fleet(fleet, {"r1": items(40), "r2": items(40)}, timeout=1.5)
+        assert r1.result == "verified", r1.error
+        assert r2.result == "failed" and "no HEARTBEAT" in r2.error  # its unsigned messages are dropped
+        # an unsigned ground station gets nothing from the signed vehicle and changes nothing
+        before = stored(signed)
+        gcs = mavutil.mavlink_connection(signed.gcs_connection, source_system=250)
+        gcs.mav.mission_count_send(1, 1, 5, 0)
+        heard = gcs.recv_match(type=["MISSION_REQUEST", "MISSION_REQUEST_INT", "MISSION_ACK"], blocking=True, timeout=1.0)
+        gcs.close()
+        assert heard is None
+        assert stored(signed) == before and signed.uploads_started == 1
+    finally:
+        stop_all([signed, unsigned])
+
+
+def test_missing_signing_passphrase_is_bad_input(monkeypatch):
+    from missionkit.errors import InputError
+
+    monkeypatch.delenv("MK_NOT_SET", raising=False)
+    mocks = start_mocks(1, init_seconds=0.1)
+    try:
+        fleet = fleet_for(mocks)
+        fleet = fleet.__class__(fleet.vehicle, fleet.plan, fleet.robots, Signing("MK_NOT_SET"), fleet.source)
+        with pytest.raises(InputError, match="MK_NOT_SET"):
+            upload_fleet(fleet, {"r1": items(5)})
+    finally:
+        stop_all(mocks)

@@ -11,7 +11,7 @@ from typing import Iterator
 
 from missionkit.errors import InputError
 from missionkit.fleet import Fleet, parse_connection
-from missionkit.link.fleet import RobotResult, upload_fleet
+from missionkit.link.fleet import RobotResult, signing_key, upload_fleet
 from missionkit.link.report import progress_bars
 from missionkit.mission.item import MissionItem
 from missionkit.mission.items import build_missions
@@ -77,6 +77,7 @@ def mocks_for(fleet: Fleet, **options) -> Iterator[list]:
     from sitl.mock import MockRover
     from sitl.transport import Hub
 
+    key = signing_key(fleet)
     hubs: dict[str, object] = {}
     mocks = []
     try:
@@ -84,7 +85,7 @@ def mocks_for(fleet: Fleet, **options) -> Iterator[list]:
             endpoint = _mock_endpoint(r.connection)
             if endpoint not in hubs:
                 try:
-                    hubs[endpoint] = Hub(endpoint)
+                    hubs[endpoint] = Hub(endpoint, key)
                 except OSError as e:
                     raise InputError(f"{r.connection}: cannot serve a mock for {r.name} there: {e.strerror or e}") from None
             mocks.append(MockRover(sysid=r.sysid, hub=hubs[endpoint], **options).start())
