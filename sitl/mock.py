@@ -86,6 +86,7 @@ class MockRover:
         param_errors: bool = False,
         hub: Hub | None = None,
         signing_key: bytes | None = None,
+        mav_type: int = 10,
     ) -> None:
         if not 1 <= sysid <= 255:
             raise ValueError(f"sysid must be 1..255, got {sysid}")
@@ -108,6 +109,7 @@ class MockRover:
         self._mission = MissionServer(self, MissionConfig(
             capacity, request_int, item_resend_s, upload_timeout_s, answer_legacy_request_with_int))
         self.signing_key = signing_key if hub is None else hub.signing_key
+        self.mav_type = mav_type
         self._hub = hub if hub is not None else Hub(connection, signing_key)
         self._links: dict[Peer, _Link] = {}
         self._received: deque[Received] = deque(maxlen=_LOG_MAX)
@@ -392,7 +394,7 @@ class MockRover:
         else:
             state = m.MISSION_STATE_ACTIVE if self._mode == vs.AUTO else m.MISSION_STATE_NOT_STARTED
         return [
-            vs.heartbeat(self._mode, self._armed),
+            vs.heartbeat(self._mode, self._armed, self.mav_type),
             m.MAVLink_global_position_int_message(boot_ms, round(lat * 1e7), round(lon * 1e7),
                                                   round(alt * 1000), 0, 0, 0, 0, 0),
             m.MAVLink_mission_current_message(self._current_seq, max(count - 1, 0), state,

@@ -33,8 +33,8 @@ def system_status(mode: int, armed: bool) -> int:
     return m.MAV_STATE_ACTIVE if armed else m.MAV_STATE_STANDBY
 
 
-def heartbeat(mode: int, armed: bool) -> m.MAVLink_heartbeat_message:
-    """A Rover HEARTBEAT (type GROUND_ROVER, autopilot ARDUPILOTMEGA, custom_mode = mode number)."""
+def heartbeat(mode: int, armed: bool, mav_type: int = m.MAV_TYPE_GROUND_ROVER) -> m.MAVLink_heartbeat_message:
+    """A Rover HEARTBEAT (type GROUND_ROVER unless told, autopilot ARDUPILOTMEGA, custom_mode = mode)."""
     return m.MAVLink_heartbeat_message(
-        m.MAV_TYPE_GROUND_ROVER, m.MAV_AUTOPILOT_ARDUPILOTMEGA, base_mode(mode, armed), mode,
+        mav_type, m.MAV_AUTOPILOT_ARDUPILOTMEGA, base_mode(mode, armed), mode,
         system_status(mode, armed), 3)

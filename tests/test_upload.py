@@ -103,6 +103,7 @@ def test_no_space_is_explained_and_the_others_succeed():
     finally:
         stop_all([small, big])
     assert r1.result == "failed" and "no space" in r1.error and "--max-items" in r1.error
+    assert "at most 50 items" in r1.error  # from ArduPilot's "Only 50 items are supported"
     assert r2.result == "verified"
 
 
@@ -277,3 +278,14 @@ def test_missing_signing_passphrase_is_bad_input(monkeypatch):
             upload_fleet(fleet, {"r1": items(5)})
     finally:
         stop_all(mocks)
+
+
+def test_a_vehicle_that_is_not_a_rover_is_refused_unless_asked():
+    plane = MockRover("tcp:127.0.0.1:0", sysid=1, init_seconds=0.1, mav_type=1).start()
+    try:
+        [refused] = upload_fleet(fleet_for([plane]), {"r1": items(10)}, timeout=3)
+        [accepted] = upload_fleet(fleet_for([plane]), {"r1": items(10)}, timeout=3, any_vehicle=True)
+    finally:
+        plane.stop()
+    assert refused.result == "failed" and "not a ground rover" in refused.error and "--any-vehicle" in refused.error
+    assert accepted.result == "verified"

@@ -3,6 +3,7 @@ per-vehicle jobs (heartbeat checks, parameters, upload, read-back), each a state
 from __future__ import annotations
 
 import hashlib
+import re
 import math
 import os
 import select
@@ -16,7 +17,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mav  # noqa: E402
 
 from missionkit.errors import InputError  # noqa: E402
 from missionkit.fleet import Fleet, Robot  # noqa: E402
-from missionkit.link.transfer import Download, Upload, compare  # noqa: E402
+from missionkit.link.transfer import Download, Upload, compare, result_message  # noqa: E402
 from missionkit.mission.item import MissionItem  # noqa: E402
 
 GCS_SYSTEM = 255
@@ -25,6 +26,7 @@ ROVER_INITIALISING = 16
 ROVER_AUTO = 10
 PARAM_RETRY_S = 0.5
 PARAM_RETRIES = 4
+NO_SPACE_GRACE_S = 0.3
 
 Progress = Callable[[str, str, int, int], None]
 
@@ -65,6 +67,7 @@ class RobotJob:
         self.finished: float | None = None
         self.machine = None
         self.component = 1
+        self.capacity: int | None = None
         self._param_queue = list(self.params)
         self._param_sent = 0.0
         self._param_tries = 0
@@ -89,6 +92,13 @@ class RobotJob:
         if self.done:
             return []
         kind = msg.get_type()
+        if kind == "STATUSTEXT":
+            found = re.search(r"Only (\d+) items are supported", msg.text if isinstance(msg.text, str) else msg.text.decode(errors="replace"))
+            if found:
+                self.capacity = int(found.group(1))
+                if self.phase == "no_space":
+                    return self._no_space(now)
+            return []
         if kind == "HEARTBEAT" and msg.autopilot != mav.MAV_AUTOPILOT_INVALID:
             out = self._heartbeat(msg, now)
             if out is not None:
@@ -156,6 +166,9 @@ class RobotJob:
         if not m.done:
             return []
         if self.phase == "upload":
+            if m.outcome.code == mav.MAV_MISSION_NO_SPACE:
+                self.phase, self.deadline = "no_space", now + NO_SPACE_GRACE_S
+                return [] if self.capacity is None else self._no_space(now)
             if not m.outcome.ok and m.outcome.code is not None:
                 return self._fail(now, f"{self._where()}: upload refused: {m.outcome.message}")
             self.upload_note = None if m.outcome.ok else m.outcome.message
@@ -172,9 +185,15 @@ class RobotJob:
         self._report(len(self.items), len(self.items))
         return []
 
+    def _no_space(self, now: float) -> list:
+        return self._fail(now, f"{self._where()}: upload refused: "
+                               f"{result_message(mav.MAV_MISSION_NO_SPACE, len(self.items), self.capacity)}")
+
     def tick(self, now: float) -> list:
         if self.done:
             return []
+        if self.phase == "no_space" and now > self.deadline:
+            return self._no_space(now)
         if self.phase == "heartbeat" and now > self.deadline:
             return self._fail(now, f"no HEARTBEAT from {self._where()} within {self.timeout:g} s")
         if self.phase == "initialising" and now > self.deadline:

@@ -1,0 +1,137 @@
+"""Benchmark: upload + read-back of 1000-item missions to 1 and 8 mock ArduPilot Rovers on loopback
+(run in their own process, `missionkit sitl`), and the same file loaded by MAVProxy (`wp load`).
+
+Run: python bench/upload.py [--items 1000] [--runs 3]
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import re
+import shutil
+import socket
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import yaml
+
+from missionkit.fleet import load_fleet
+from missionkit.link.fleet import upload_fleet
+from missionkit.mission.formats import waypoints_text
+from missionkit.mission.item import Mission, MissionItem
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def mission(n: int) -> list[MissionItem]:
+    """Home, then waypoints with a speed change every 10 items."""
+    lat0, lon0 = 463368000, 34304000
+    out = [MissionItem(0, 16, 0, x=lat0, y=lon0, current=1)]
+    for i in range(1, n):
+        if i % 10 == 1:
+            out.append(MissionItem(i, 178, 2, param1=1.0, param2=1.5 + (i % 7) * 0.1, param3=-1.0))
+        else:
+            out.append(MissionItem(i, 16, 3, x=lat0 + 41 * i, y=lon0 + 29 * i))
+    return out
+
+
+class Mocks:
+    """`missionkit sitl` in a subprocess serving n robots on free TCP ports."""
+
+    def __init__(self, n: int, workdir: Path):
+        data = yaml.safe_load((ROOT / "missions/fleets/paper-n8.yaml").read_text())
+        data["robots"] = [{"name": f"r{i}", "sysid": i, "connection": f"tcp:127.0.0.1:{free_port()}"} for i in range(1, n + 1)]
+        self.path = workdir / f"fleet-{n}.yaml"
+        self.path.write_text(yaml.safe_dump(data))
+        self.proc = subprocess.Popen([sys.executable, "-m", "missionkit.cli", "sitl", "--fleet", str(self.path)],
+                                     stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+        for _ in range(n):
+            self.proc.stdout.readline()
+        time.sleep(1.0)  # past the mocks' INITIALISING
+        self.fleet = load_fleet(self.path)
+
+    def close(self) -> None:
+        self.proc.terminate()
+        self.proc.wait(timeout=10)
+
+
+def time_missionkit(fleet, items: list[MissionItem]) -> float:
+    t = time.perf_counter()
+    results = upload_fleet(fleet, {r.name: items for r in fleet.robots}, timeout=10)
+    elapsed = time.perf_counter() - t
+    bad = [r for r in results if r.result != "verified"]
+    if bad:
+        raise SystemExit(f"upload failed: {bad[0].error}")
+    return elapsed
+
+
+def time_mavproxy(connection: str, path: Path, workdir: Path) -> tuple[float, float | None]:
+    """Wall time from launching MAVProxy to its 'MISSION_ACK ... ACCEPTED', and its own 'Loaded N in Xs'."""
+    exe = shutil.which("mavproxy.py") or str(Path(sys.executable).parent / "mavproxy.py")
+    t = time.perf_counter()
+    proc = subprocess.Popen([exe, f"--master={connection}", "--target-system=1", "--non-interactive",
+                             "--default-modules=wp", f"--cmd=wp load {path}"], cwd=workdir, stdin=subprocess.DEVNULL,
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    own = None
+    for line in proc.stdout:
+        m = re.search(r"Loaded \d+ waypoints in ([0-9.]+)s", line)
+        if m:
+            own = float(m.group(1))
+        if "ACCEPTED" in line:
+            break
+    elapsed = time.perf_counter() - t
+    proc.terminate()
+    proc.communicate(timeout=20)
+    return elapsed, own
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--items", type=int, default=1000)
+    ap.add_argument("--runs", type=int, default=3)
+    args = ap.parse_args()
+    items = mission(args.items)
+    with tempfile.TemporaryDirectory() as tmp:
+        work = Path(tmp)
+        figures = {}
+        for n in (1, 8):
+            mocks = Mocks(n, work)
+            try:
+                runs = [time_missionkit(mocks.fleet, items) for _ in range(args.runs)]
+            finally:
+                mocks.close()
+            figures[n] = statistics.median(runs)
+            rate = n * args.items / figures[n]
+            print(f"missionkit  {n} robot(s) x {args.items} items: {figures[n]:.2f} s (upload + read-back), "
+                  f"{rate:.0f} items/s")
+        print(f"8 vs 1 robot: {figures[8] / figures[1]:.2f}x (target <= 2x)")
+        wp = work / "mission.waypoints"
+        wp.write_text(waypoints_text(Mission("r1", 1, 1, 1, tuple(items))))
+        mocks = Mocks(1, work)
+        try:
+            connection = mocks.fleet.robots[0].connection
+            mp = [time_mavproxy(connection, wp, work) for _ in range(args.runs)]
+            up_only = [time_missionkit(mocks.fleet, items) for _ in range(args.runs)]
+        finally:
+            mocks.close()
+        wall = statistics.median(t for t, _ in mp)
+        own = [o for _, o in mp if o is not None]
+        mk = statistics.median(up_only)
+        print(f"MAVProxy wp load, {args.items} items: {wall:.2f} s from launch to ACK"
+              + (f" (its own 'Loaded ... in' {statistics.median(own):.2f} s)" if own else ""))
+        print(f"missionkit / MAVProxy: {mk / wall:.2f} (target <= 0.5; missionkit includes heartbeat wait and read-back)")
+
+
+if __name__ == "__main__":
+    os.environ.setdefault("MAVLINK20", "1")
+    main()
