@@ -7,7 +7,7 @@ from itertools import combinations
 import numpy as np
 import shapely
 
-from missionkit.planner.layout import Layout
+from missionkit.planner.layout import Layout, strips
 
 
 @dataclass(frozen=True)
@@ -23,14 +23,7 @@ class Coverage:
 
 def swept_area(layout: Layout, offsets: np.ndarray, width_m: float):
     """Union of every robot's working width along its driven passes."""
-    strips = []
-    for o in offsets:
-        ends = layout.endpoints(float(o))
-        d = ends[:, 1] - ends[:, 0]
-        unit = d / np.linalg.norm(d, axis=1)[:, None]
-        half = 0.5 * width_m * np.column_stack([-unit[:, 1], unit[:, 0]])
-        strips.append(np.stack([ends[:, 0] + half, ends[:, 0] - half, ends[:, 1] - half, ends[:, 1] + half], axis=1))
-    return shapely.union_all(shapely.polygons(np.concatenate(strips)))
+    return shapely.union_all(np.concatenate([strips(layout.endpoints(float(o)), width_m) for o in offsets]))
 
 
 def min_separation(xs: list[np.ndarray], ys: list[np.ndarray]) -> float:

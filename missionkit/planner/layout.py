@@ -51,17 +51,21 @@ class Layout:
     @cached_property
     def working_area(self) -> BaseGeometry:
         """The area worked on the passes: one strip of the fleet's width along each driven pass."""
-        ends = self.driven
-        unit = _units(ends)
-        half = 0.5 * self.passes.spacing_m * np.column_stack([-unit[:, 1], unit[:, 0]])
-        corners = np.stack([ends[:, 0] + half, ends[:, 0] - half, ends[:, 1] - half, ends[:, 1] + half], axis=1)
-        return shapely.union_all(shapely.polygons(corners))
+        return shapely.union_all(strips(self.driven, self.passes.spacing_m))
 
     def endpoints(self, offset_m: float = 0.0) -> np.ndarray:
         """Driven passes shifted `offset_m` to the left of their driving direction."""
         unit = _units(self.driven)
         left = np.column_stack([-unit[:, 1], unit[:, 0]])
         return self.driven + offset_m * left[:, None, :]
+
+
+def strips(ends: np.ndarray, width: float) -> np.ndarray:
+    """Rectangles `width` wide along each segment of (V, 2, 2) `ends`, as shapely polygons."""
+    unit = _units(ends)
+    half = 0.5 * width * np.column_stack([-unit[:, 1], unit[:, 0]])
+    corners = np.stack([ends[:, 0] + half, ends[:, 0] - half, ends[:, 1] - half, ends[:, 1] + half], axis=1)
+    return shapely.polygons(corners)
 
 
 def _units(ends: np.ndarray) -> np.ndarray:
