@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import re
 import shutil
 import socket
 import statistics
@@ -65,31 +64,41 @@ class Mocks:
         self.proc.wait(timeout=10)
 
 
-def time_missionkit(fleet, items: list[MissionItem]) -> float:
+def time_missionkit(fleet, items: list[MissionItem]) -> tuple[float, float]:
+    """Wall time of the whole job (heartbeat wait, upload, read-back) and of the upload phase alone
+    (first item request to final ACK, the slowest robot's)."""
+    marks: dict[tuple[str, str], float] = {}
+
+    def progress(robot: str, phase: str, done: int, total: int) -> None:
+        marks.setdefault((robot, phase), time.perf_counter())
+
     t = time.perf_counter()
-    results = upload_fleet(fleet, {r.name: items for r in fleet.robots}, timeout=10)
+    results = upload_fleet(fleet, {r.name: items for r in fleet.robots}, timeout=10, progress=progress)
     elapsed = time.perf_counter() - t
     bad = [r for r in results if r.result != "verified"]
     if bad:
         raise SystemExit(f"upload failed: {bad[0].error}")
-    return elapsed
+    upload = max(marks[(r.name, "verify")] - marks[(r.name, "upload")] for r in fleet.robots)
+    return elapsed, upload
 
 
 def time_mavproxy(connection: str, path: Path, workdir: Path) -> tuple[float, float | None]:
-    """Wall time from launching MAVProxy to its 'MISSION_ACK ... ACCEPTED', and its own 'Loaded N in Xs'."""
+    """Wall time from launching MAVProxy to its 'MISSION_ACK ... ACCEPTED', and from its 'Detected
+    vehicle' line to that ACK (the upload, with its reading of the file)."""
     exe = shutil.which("mavproxy.py") or str(Path(sys.executable).parent / "mavproxy.py")
     t = time.perf_counter()
     proc = subprocess.Popen([exe, f"--master={connection}", "--target-system=1", "--non-interactive",
                              "--default-modules=wp", f"--cmd=wp load {path}"], cwd=workdir, stdin=subprocess.DEVNULL,
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    own = None
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                            env={**os.environ, "PYTHONUNBUFFERED": "1"})
+    detected = None
     for line in proc.stdout:
-        m = re.search(r"Loaded \d+ waypoints in ([0-9.]+)s", line)
-        if m:
-            own = float(m.group(1))
+        if "Detected vehicle" in line and detected is None:
+            detected = time.perf_counter()
         if "ACCEPTED" in line:
             break
-    elapsed = time.perf_counter() - t
+    end = time.perf_counter()
+    elapsed, own = end - t, (end - detected if detected else None)
     proc.terminate()
     proc.communicate(timeout=20)
     return elapsed, own
@@ -110,10 +119,10 @@ def main() -> None:
                 runs = [time_missionkit(mocks.fleet, items) for _ in range(args.runs)]
             finally:
                 mocks.close()
-            figures[n] = statistics.median(runs)
-            rate = n * args.items / figures[n]
-            print(f"missionkit  {n} robot(s) x {args.items} items: {figures[n]:.2f} s (upload + read-back), "
-                  f"{rate:.0f} items/s")
+            figures[n] = statistics.median(r[0] for r in runs)
+            up = statistics.median(r[1] for r in runs)
+            print(f"missionkit  {n} robot(s) x {args.items} items: {figures[n]:.2f} s in all (heartbeat wait, upload, "
+                  f"read-back), upload phase {up:.2f} s, {n * args.items / figures[n]:.0f} items/s verified")
         print(f"8 vs 1 robot: {figures[8] / figures[1]:.2f}x (target <= 2x)")
         wp = work / "mission.waypoints"
         wp.write_text(waypoints_text(Mission("r1", 1, 1, 1, tuple(items))))
@@ -121,15 +130,16 @@ def main() -> None:
         try:
             connection = mocks.fleet.robots[0].connection
             mp = [time_mavproxy(connection, wp, work) for _ in range(args.runs)]
-            up_only = [time_missionkit(mocks.fleet, items) for _ in range(args.runs)]
+            mk = [time_missionkit(mocks.fleet, items) for _ in range(args.runs)]
         finally:
             mocks.close()
         wall = statistics.median(t for t, _ in mp)
-        own = [o for _, o in mp if o is not None]
-        mk = statistics.median(up_only)
-        print(f"MAVProxy wp load, {args.items} items: {wall:.2f} s from launch to ACK"
-              + (f" (its own 'Loaded ... in' {statistics.median(own):.2f} s)" if own else ""))
-        print(f"missionkit / MAVProxy: {mk / wall:.2f} (target <= 0.5; missionkit includes heartbeat wait and read-back)")
+        mp_upload = statistics.median(o for _, o in mp if o is not None)
+        mk_upload = statistics.median(u for _, u in mk)
+        print(f"MAVProxy wp load, {args.items} items: {wall:.2f} s from launch to ACK, {mp_upload:.2f} s from "
+              f"detecting the vehicle to ACK")
+        print(f"missionkit upload phase {mk_upload:.2f} s / MAVProxy {mp_upload:.2f} s = {mk_upload / mp_upload:.2f} "
+              f"(target <= 0.5); missionkit whole job with read-back {statistics.median(t for t, _ in mk):.2f} s")
 
 
 if __name__ == "__main__":
