@@ -134,12 +134,15 @@ def main() -> None:
         finally:
             mocks.close()
         wall = statistics.median(t for t, _ in mp)
-        mp_upload = statistics.median(o for _, o in mp if o is not None)
         mk_upload = statistics.median(u for _, u in mk)
-        print(f"MAVProxy wp load, {args.items} items: {wall:.2f} s from launch to ACK, {mp_upload:.2f} s from "
-              f"detecting the vehicle to ACK")
-        print(f"missionkit upload phase {mk_upload:.2f} s / MAVProxy {mp_upload:.2f} s = {mk_upload / mp_upload:.2f} "
-              f"(target <= 0.5); missionkit whole job with read-back {statistics.median(t for t, _ in mk):.2f} s")
+        mk_all = statistics.median(t for t, _ in mk)
+        print(f"MAVProxy wp load, {args.items} items: {wall:.2f} s from launch to ACK")
+        detected = [o for _, o in mp if o is not None]
+        if detected:
+            mp_upload = statistics.median(detected)
+            print(f"missionkit upload phase {mk_upload:.2f} s / MAVProxy from detecting the vehicle to ACK "
+                  f"{mp_upload:.2f} s = {mk_upload / mp_upload:.2f} (target <= 0.5)")
+        print(f"missionkit whole job with read-back {mk_all:.2f} s / MAVProxy launch to ACK {wall:.2f} s = {mk_all / wall:.2f}")
 
 
 if __name__ == "__main__":

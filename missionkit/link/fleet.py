@@ -242,13 +242,25 @@ class Link:
         if key is not None:
             self.conn.setup_signing(key, sign_outgoing=True, allow_unsigned_callback=None)
         self._beat = 0.0
+        self._stream = type(self.conn).__name__ in ("mavtcp", "mavtcpin")
 
     def _send(self, msgs: list) -> None:
+        """Pack and send; on TCP the frames of one pass go out in a single write (fewer syscalls)."""
+        mav = self.conn.mav
+        frames = []
         for m in msgs:
-            try:
-                self.conn.mav.send(m)
-            except OSError:
-                pass
+            frames.append(m.pack(mav))
+            mav.seq = (mav.seq + 1) % 256
+        if not frames:
+            return
+        try:
+            if self._stream:
+                self.conn.write(b"".join(frames))
+            else:
+                for f in frames:
+                    self.conn.write(f)
+        except OSError:
+            pass
 
     @property
     def done(self) -> bool:
@@ -266,16 +278,22 @@ class Link:
                                                       mav.MAV_STATE_ACTIVE, 3)])
         while True:
             try:
-                msg = self.conn.recv_msg()
+                data = self.conn.recv(65536)
             except (OSError, ConnectionError):
-                msg = None
-            if msg is None:
-                break
-            if msg.get_type() == "BAD_DATA":
+                data = b""
+            msgs = self.conn.mav.parse_buffer(data) if data else None
+            if not msgs:
+                if not data:
+                    break
                 continue
-            job = self.jobs.get(msg.get_srcSystem())
-            if job is not None:
-                self._send(job.feed(msg, time.monotonic()))
+            out = []
+            for msg in msgs:
+                if msg.get_type() == "BAD_DATA":
+                    continue
+                job = self.jobs.get(msg.get_srcSystem())
+                if job is not None:
+                    out += job.feed(msg, time.monotonic())
+            self._send(out)
         for job in self.jobs.values():
             self._send(job.tick(time.monotonic()))
 
