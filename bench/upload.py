@@ -1,5 +1,5 @@
 """Benchmark: upload + read-back of 1000-item missions to 1 and 8 mock ArduPilot Rovers on loopback
-(run in their own process, `missionkit sitl`), and the same file loaded by MAVProxy (`wp load`).
+(each in its own process, `missionkit sitl`), and the same file loaded by MAVProxy (`wp load`).
 
 Run: python bench/upload.py [--items 1000] [--runs 3]
 """
@@ -45,23 +45,30 @@ def mission(n: int) -> list[MissionItem]:
 
 
 class Mocks:
-    """`missionkit sitl` in a subprocess serving n robots on free TCP ports."""
+    """One `missionkit sitl` process per robot (as each real vehicle runs its own autopilot),
+    serving n robots on free TCP ports."""
 
     def __init__(self, n: int, workdir: Path):
-        data = yaml.safe_load((ROOT / "missions/fleets/paper-n8.yaml").read_text())
-        data["robots"] = [{"name": f"r{i}", "sysid": i, "connection": f"tcp:127.0.0.1:{free_port()}"} for i in range(1, n + 1)]
-        self.path = workdir / f"fleet-{n}.yaml"
-        self.path.write_text(yaml.safe_dump(data))
-        self.proc = subprocess.Popen([sys.executable, "-m", "missionkit.cli", "sitl", "--fleet", str(self.path)],
-                                     stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
-        for _ in range(n):
-            self.proc.stdout.readline()
+        base = yaml.safe_load((ROOT / "missions/fleets/paper-n8.yaml").read_text())
+        robots = [{"name": f"r{i}", "sysid": i, "connection": f"tcp:127.0.0.1:{free_port()}"} for i in range(1, n + 1)]
+        self.procs = []
+        for r in robots:
+            one = workdir / f"mock-{n}-{r['name']}.yaml"
+            one.write_text(yaml.safe_dump({**base, "robots": [r]}))
+            self.procs.append(subprocess.Popen([sys.executable, "-m", "missionkit.cli", "sitl", "--fleet", str(one)],
+                                               stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True))
+        for proc in self.procs:
+            proc.stdout.readline()
         time.sleep(1.0)  # past the mocks' INITIALISING
+        self.path = workdir / f"fleet-{n}.yaml"
+        self.path.write_text(yaml.safe_dump({**base, "robots": robots}))
         self.fleet = load_fleet(self.path)
 
     def close(self) -> None:
-        self.proc.terminate()
-        self.proc.wait(timeout=10)
+        for proc in self.procs:
+            proc.terminate()
+        for proc in self.procs:
+            proc.wait(timeout=10)
 
 
 def time_missionkit(fleet, items: list[MissionItem]) -> tuple[float, float]:
