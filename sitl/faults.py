@@ -40,9 +40,14 @@ class FaultLine:
         self._held: tuple[Any, int, float] | None = None
         self._queue: list[tuple[float, int, Any]] = []
         self._order = itertools.count()
+        self._clean = faults == Faults()
+        self._ready: list[Any] = []
 
     def push(self, item: Any, now: float) -> str:
         """Offer one item; returns its fate: 'lost', 'held', 'sent' or 'duplicated'."""
+        if self._clean:
+            self._ready.append(item)
+            return "sent"
         f = self.faults
         r_loss, r_dup, r_reorder = self._rng.random(), self._rng.random(), self._rng.random()
         if r_loss < f.loss:
@@ -57,6 +62,9 @@ class FaultLine:
 
     def due(self, now: float) -> list[Any]:
         """Items whose time has come, in sending order."""
+        if self._clean:
+            out, self._ready = self._ready, []
+            return out
         if self._held is not None and now - self._held[2] >= self._hold_s:
             self._release_held(now)
         out = []
@@ -66,6 +74,8 @@ class FaultLine:
 
     def next_due(self) -> float | None:
         """When `due` next has something to return, if ever."""
+        if self._ready:
+            return 0.0
         times = [self._queue[0][0]] if self._queue else []
         if self._held is not None:
             times.append(self._held[2] + self._hold_s)
@@ -75,6 +85,7 @@ class FaultLine:
         """Forget everything in flight (the far end rebooted); the RNG stream goes on."""
         self._held = None
         self._queue.clear()
+        self._ready.clear()
 
     def _schedule(self, item: Any, copies: int, now: float) -> None:
         for _ in range(copies):

@@ -65,24 +65,28 @@ class MissionServer:
         """Forget the upload in progress without a word (the vehicle rebooted); storage stays."""
         self._upload = None
 
+    _HANDLERS = {
+        "MISSION_COUNT": "_on_count",
+        "MISSION_ITEM_INT": "_on_item",
+        "MISSION_ITEM": "_on_item",
+        "MISSION_REQUEST_LIST": "_on_request_list",
+        "MISSION_REQUEST_INT": "_on_request_int",
+        "MISSION_REQUEST": "_on_request",
+        "MISSION_CLEAR_ALL": "_on_clear_all",
+        "MISSION_ACK": None,
+    }
+
     def handle(self, peer: Any, msg: Message, now: float) -> bool:
         """Process one mission-protocol message; False when it is not one."""
-        handler = {
-            "MISSION_COUNT": self._on_count,
-            "MISSION_ITEM_INT": self._on_item,
-            "MISSION_ITEM": self._on_item,
-            "MISSION_REQUEST_LIST": self._on_request_list,
-            "MISSION_REQUEST_INT": self._on_request_int,
-            "MISSION_REQUEST": self._on_request,
-            "MISSION_CLEAR_ALL": self._on_clear_all,
-            "MISSION_ACK": lambda *_: None,
-        }.get(msg.get_type())
-        if handler is None:
+        kind = msg.get_type()
+        if kind not in self._HANDLERS:
             return False
         if getattr(msg, "mission_type", MISSION) != MISSION:
             self._ack(peer, msg, m.MAV_MISSION_UNSUPPORTED)
             return True
-        handler(peer, msg, now)
+        handler = self._HANDLERS[kind]
+        if handler is not None:
+            getattr(self, handler)(peer, msg, now)
         return True
 
     def tick(self, now: float) -> None:

@@ -271,6 +271,24 @@ class MockRover:
                 else:
                     self._flush(peer, link, now)
 
+    def next_wake(self) -> float:
+        """The earliest time `tick` has something to do (timers, delayed messages, telemetry)."""
+        with self._lock:
+            if not self._started:
+                return math.inf
+            times = [self._next_telemetry]
+            for t in (self._reboot_at, self._silent_until, self._mission.next_wake()):
+                if t is not None:
+                    times.append(t)
+            if self._mode == vs.INITIALISING:
+                times.append(self._init_until)
+            for link in self._links.values():
+                for line in (link.inp, link.out):
+                    t = line.next_due()
+                    if t is not None:
+                        times.append(t)
+            return min(times)
+
     # --- MissionHost ------------------------------------------------------------------------------
 
     def reply(self, peer: Any, msg: Message) -> None:
@@ -342,20 +360,22 @@ class MockRover:
         target_component = getattr(msg, "target_component", None)
         return target_component is None or target_component in (0, COMPID)
 
+    _HANDLERS = {
+        "PARAM_REQUEST_READ": "_on_param_read",
+        "PARAM_REQUEST_LIST": "_on_param_list",
+        "PARAM_SET": "_on_param_set",
+        "COMMAND_LONG": "_on_command",
+        "COMMAND_INT": "_on_command",
+        "SET_MODE": "_on_set_mode",
+        "MISSION_SET_CURRENT": "_on_mission_set_current",
+    }
+
     def _handle(self, peer: Peer, msg: Message, now: float) -> None:
         if self._mission.handle(peer, msg, now):
             return
-        handler = {
-            "PARAM_REQUEST_READ": self._on_param_read,
-            "PARAM_REQUEST_LIST": self._on_param_list,
-            "PARAM_SET": self._on_param_set,
-            "COMMAND_LONG": self._on_command,
-            "COMMAND_INT": self._on_command,
-            "SET_MODE": self._on_set_mode,
-            "MISSION_SET_CURRENT": self._on_mission_set_current,
-        }.get(msg.get_type())
+        handler = self._HANDLERS.get(msg.get_type())
         if handler is not None:
-            handler(peer, msg)
+            getattr(self, handler)(peer, msg)
 
     def _boot(self, now: float) -> None:
         self._silent_until = None
@@ -497,13 +517,24 @@ class MockRover:
             return m.MAV_RESULT_ACCEPTED
         if command == m.MAV_CMD_SET_MESSAGE_INTERVAL:
             return m.MAV_RESULT_ACCEPTED
+        if command == m.MAV_CMD_REQUEST_MESSAGE:
+            return m.MAV_RESULT_ACCEPTED if self._requested_message(p[0]) else m.MAV_RESULT_FAILED
         return m.MAV_RESULT_UNSUPPORTED
+
+    def _requested_message(self, msgid: float) -> Message | None:
+        """The telemetry message MAV_CMD_REQUEST_MESSAGE asks for, None for one this vehicle lacks
+        (ArduPilot then answers MAV_RESULT_FAILED)."""
+        wanted = {m.MAVLINK_MSG_ID_HEARTBEAT: 0, m.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: 1,
+                  m.MAVLINK_MSG_ID_MISSION_CURRENT: 2}.get(int(msgid) if math.isfinite(msgid) else -1)
+        return None if wanted is None else self._telemetry()[wanted]
 
     def _on_command(self, peer: Peer, msg: Message) -> None:
         p = (msg.param1, msg.param2, msg.param3, msg.param4)
         result = self._command_result(msg.command, p)
         self.reply(peer, m.MAVLink_command_ack_message(
             msg.command, result, 0, 0, msg.get_srcSystem(), msg.get_srcComponent()))
+        if msg.command == m.MAV_CMD_REQUEST_MESSAGE and result == m.MAV_RESULT_ACCEPTED:
+            self.reply(peer, self._requested_message(p[0]))
 
     def _on_set_mode(self, peer: Peer, msg: Message) -> None:
         result = self._set_mode_common(msg.base_mode, msg.custom_mode)

@@ -21,6 +21,7 @@ class Vehicle(Protocol):
 
     def on_message(self, peer: Peer, msg: wire.Message, now: float) -> None: ...
     def tick(self, now: float) -> None: ...
+    def next_wake(self) -> float: ...
 
 
 @dataclass(eq=False)
@@ -133,9 +134,12 @@ class Hub:
                     self._close(peer)
 
     def _run(self) -> None:
+        """Wait for traffic or for the earliest vehicle timer (at most _POLL_S), handle what came,
+        then tick the vehicles whose timers are due (not every vehicle after every message)."""
+        wake = 0.0
         while not self._stop.is_set():
             try:
-                events = self._sel.select(_POLL_S)
+                events = self._sel.select(min(_POLL_S, max(0.0, wake - time.monotonic())))
             except (OSError, ValueError):
                 break
             for key, _ in events:
@@ -148,8 +152,13 @@ class Hub:
             now = time.monotonic()
             with self._lock:
                 vehicles = list(self._vehicles)
+            wake = now + _POLL_S
             for vehicle in vehicles:
-                self._guarded(vehicle.tick, now)
+                due = self._guarded(vehicle.next_wake)
+                if due is None or due <= now:
+                    self._guarded(vehicle.tick, now)
+                    due = self._guarded(vehicle.next_wake)
+                wake = min(wake, due if due is not None else now)
 
     def _on_listen_socket(self) -> None:
         if self.kind == "tcp":
@@ -191,12 +200,13 @@ class Hub:
                 self._guarded(vehicle.on_message, peer, msg, now)
 
     @staticmethod
-    def _guarded(call: Any, *args: Any) -> None:
+    def _guarded(call: Any, *args: Any) -> Any:
         """A vehicle's bug is logged, not allowed to kill the I/O thread."""
         try:
-            call(*args)
+            return call(*args)
         except Exception:
             _log.exception("mock vehicle failed in %s", getattr(call, "__name__", call))
+            return None
 
     def _close(self, peer: Peer) -> None:
         if peer.closed:

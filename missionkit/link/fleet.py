@@ -27,6 +27,8 @@ ROVER_AUTO = 10
 PARAM_RETRY_S = 0.5
 PARAM_RETRIES = 4
 NO_SPACE_GRACE_S = 0.3
+HEARTBEAT_REQUEST_S = 0.5
+ARDUPILOT_READ_WINDOW = 4
 
 Progress = Callable[[str, str, int, int], None]
 
@@ -68,6 +70,8 @@ class RobotJob:
         self.machine = None
         self.component = 1
         self.capacity: int | None = None
+        self.autopilot: int | None = None
+        self._heartbeat_asked = -math.inf
         self._param_queue = list(self.params)
         self._param_sent = 0.0
         self._param_tries = 0
@@ -119,6 +123,7 @@ class RobotJob:
                 return self._fail(now, f"{self._where()} is armed in AUTO, driving the mission to be replaced; use --force")
         if self.phase == "heartbeat":
             self.component = msg.get_srcComponent()
+            self.autopilot = msg.autopilot
             self.phase = "initialising"
             self.deadline = now + self.timeout
         if self.phase == "initialising":
@@ -173,7 +178,7 @@ class RobotJob:
                 return self._fail(now, f"{self._where()}: upload refused: {m.outcome.message}")
             self.upload_note = None if m.outcome.ok else m.outcome.message
             self.phase = "verify"
-            self.machine = Download(self.robot.sysid, self.component, gcs_system=GCS_SYSTEM)
+            self.machine = Download(self.robot.sysid, self.component, gcs_system=GCS_SYSTEM, window=self._read_window())
             return self.machine.start(now)
         if not m.outcome.ok:
             note = f" (upload: {self.upload_note})" if getattr(self, "upload_note", None) else ""
@@ -184,6 +189,20 @@ class RobotJob:
         self.finished, self.phase = now, "verified"
         self._report(len(self.items), len(self.items))
         return []
+
+    def _read_window(self) -> int:
+        """Requests in flight during the read-back: several for ArduPilot, which answers each
+        MISSION_REQUEST_INT on its own; one at a time (as the spec says) for anything else."""
+        return ARDUPILOT_READ_WINDOW if self.autopilot == mav.MAV_AUTOPILOT_ARDUPILOTMEGA else 1
+
+    def _ask_heartbeat(self, now: float) -> list:
+        """MAV_CMD_REQUEST_MESSAGE(HEARTBEAT) every HEARTBEAT_REQUEST_S while waiting for the vehicle
+        or for it to leave INITIALISING, so neither wait lasts a whole 1 Hz heartbeat period."""
+        if now - self._heartbeat_asked < HEARTBEAT_REQUEST_S:
+            return []
+        self._heartbeat_asked = now
+        return [mav.MAVLink_command_long_message(self.robot.sysid, 0, mav.MAV_CMD_REQUEST_MESSAGE, 0,
+                                                 mav.MAVLINK_MSG_ID_HEARTBEAT, 0, 0, 0, 0, 0, 0)]
 
     def _no_space(self, now: float) -> list:
         return self._fail(now, f"{self._where()}: upload refused: "
@@ -198,6 +217,8 @@ class RobotJob:
             return self._fail(now, f"no HEARTBEAT from {self._where()} within {self.timeout:g} s")
         if self.phase == "initialising" and now > self.deadline:
             return self._fail(now, f"{self._where()} is still INITIALISING after {self.timeout:g} s")
+        if self.phase in ("heartbeat", "initialising"):
+            return self._ask_heartbeat(now)
         if self.phase == "params" and now - self._param_sent > PARAM_RETRY_S:
             self._param_tries += 1
             if self._param_tries > PARAM_RETRIES:

@@ -156,6 +156,7 @@ class Upload(_Machine):
         self.items = list(items)
         self.gcs_system = gcs_system
         self.requested: set[int] = set()
+        self._top = -1
 
     def start(self, now: float) -> list:
         msg = mav.MAVLink_mission_count_message(self.target_system, self.target_component, len(self.items), self.mission_type)
@@ -169,10 +170,11 @@ class Upload(_Machine):
             seq = msg.seq
             if not 0 <= seq < len(self.items):
                 return []
-            if seq in self.requested and seq < max(self.requested):
+            if seq in self.requested and seq < self._top:
                 return []
             self._sample(now)
             self.requested.add(seq)
+            self._top = max(self._top, seq)
             self.progress = max(self.progress, seq)
             last = seq == len(self.items) - 1
             return self._send(self._item(seq), now, HANDSHAKE_TIMEOUT_S / 3 if last else self._item_timeout(),
@@ -199,7 +201,7 @@ class Upload(_Machine):
     def _ahead(self) -> list:
         """The item after the highest requested: what the vehicle wants when its request was lost
         (ArduPilot takes any item whose seq it expects, requested or not)."""
-        nxt = max(self.requested, default=-1) + 1
+        nxt = self._top + 1
         return [self._item(nxt)] if self.requested and nxt < len(self.items) else []
 
     def tick(self, now: float) -> list:
@@ -211,27 +213,45 @@ class Upload(_Machine):
     def _timeout_message(self) -> str:
         if not self.requested:
             return "the vehicle never requested an item (no answer to MISSION_COUNT)"
-        return f"the vehicle stopped requesting items after item {max(self.requested)} of {len(self.items)}"
+        return f"the vehicle stopped requesting items after item {self._top} of {len(self.items)}"
 
 
 class Download(_Machine):
     """MISSION_REQUEST_LIST → MISSION_COUNT → MISSION_REQUEST_INT for each seq → MISSION_ITEM_INT →
-    our MISSION_ACK. Duplicates and stray items are ignored; a lost answer is asked for again."""
+    our MISSION_ACK. With `window` > 1 that many requests are kept in flight: ArduPilot answers
+    each request on its own, so the read-back costs count/window round trips instead of count.
+    Duplicates and stray items are ignored; on a timeout every unanswered request is asked again."""
 
     def __init__(self, target_system: int, target_component: int = 1, mission_type: int = 0,
-                 retries: int = RETRIES, gcs_system: int = 255):
+                 retries: int = RETRIES, gcs_system: int = 255, window: int = 1):
         super().__init__(target_system, target_component, mission_type, retries)
+        if window < 1:
+            raise ValueError(f"window must be >= 1, got {window}")
         self.gcs_system = gcs_system
+        self.window = window
         self.count: int | None = None
         self.received: dict[int, MissionItem] = {}
+        self._next = 0
+        self._asked: dict[int, float | None] = {}
 
     def start(self, now: float) -> list:
         msg = mav.MAVLink_mission_request_list_message(self.target_system, self.target_component, self.mission_type)
         return self._send(msg, now, HANDSHAKE_TIMEOUT_S)
 
-    def _request(self, seq: int, now: float) -> list:
-        msg = mav.MAVLink_mission_request_int_message(self.target_system, self.target_component, seq, self.mission_type)
-        return self._send(msg, now, self._item_timeout(), retries=self._patience())
+    def _request(self, seq: int):
+        return mav.MAVLink_mission_request_int_message(self.target_system, self.target_component, seq, self.mission_type)
+
+    def _fill(self, now: float) -> list:
+        """Request the next seqs until `window` requests are unanswered; restarts the item timer."""
+        out = []
+        while self._next < (self.count or 0) and len(self._asked) < self.window:
+            self._asked[self._next] = now
+            out.append(self._request(self._next))
+            self._next += 1
+        self._tries, self._allowed = 0, self._patience()
+        self._timeout = self._item_timeout()
+        self._deadline = now + self._timeout
+        return out
 
     def feed(self, msg, now: float) -> list:
         if self.done or not self._mine(msg):
@@ -240,24 +260,40 @@ class Download(_Machine):
         if kind == "MISSION_COUNT" and self.count is None:
             self.count = msg.count
             if self.count == 0:
-                return self._finish_ok(now)
-            return self._request(0, now)
+                return self._finish_ok()
+            return self._fill(now)
         if kind in ("MISSION_ITEM_INT", "MISSION_ITEM") and self.count is not None:
-            expected = len(self.received)
-            if msg.seq != expected:
+            if msg.seq not in self._asked:
                 return []
-            self._sample(now)
+            sent = self._asked.pop(msg.seq)
+            if sent is not None:  # Karn: no RTT sample from an answer to a repeated request
+                rtt = now - sent
+                self._srtt = rtt if self._srtt is None else 0.875 * self._srtt + 0.125 * rtt
             self.received[msg.seq] = item_from_message(msg)
             self.progress = len(self.received)
             if len(self.received) == self.count:
-                return self._finish_ok(now)
-            return self._request(expected + 1, now)
+                return self._finish_ok()
+            return self._fill(now)
         if kind == "MISSION_ACK" and msg.type in (mav.MAV_MISSION_DENIED, mav.MAV_MISSION_UNSUPPORTED,
                                                   mav.MAV_MISSION_NO_SPACE):
             return self._finish(False, msg.type, result_message(msg.type))
         return []
 
-    def _finish_ok(self, now: float) -> list:
+    def tick(self, now: float) -> list:
+        """Before the count: resend MISSION_REQUEST_LIST; after: ask again for every unanswered seq."""
+        if self.count is None or self.done:
+            return super().tick(now)
+        if now < self._deadline:
+            return []
+        self._tries += 1
+        if self._tries > self._allowed:
+            return self._finish(False, None, self._timeout_message())
+        self._deadline = now + self._timeout
+        for seq in self._asked:
+            self._asked[seq] = None
+        return [self._request(seq) for seq in sorted(self._asked)]
+
+    def _finish_ok(self) -> list:
         ack = mav.MAVLink_mission_ack_message(self.target_system, self.target_component, mav.MAV_MISSION_ACCEPTED, self.mission_type)
         items = tuple(self.received[i] for i in range(self.count or 0))
         self._finish(True, mav.MAV_MISSION_ACCEPTED, "read back", items)
