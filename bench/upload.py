@@ -1,7 +1,12 @@
 """Benchmark: upload + read-back of 1000-item missions to 1 and 8 mock ArduPilot Rovers on loopback
 (each in its own process, `missionkit sitl`), and the same file loaded by MAVProxy (`wp load`).
 
-Run: python bench/upload.py [--items 1000] [--runs 3]
+Also prints the CPU-seconds each side spent, and the floor they set on this machine's cores: with
+every process on loopback, 8 mocks and the uploader share the cores, so 8 robots cannot take less
+than (their CPU-seconds) / cores. A second pass adds a link latency (`--latency-ms`, each way) so
+the link, not the shared CPU, is the bottleneck, as on real radios.
+
+Run: python bench/upload.py [--items 1000] [--runs 3] [--latency-ms 2]
 """
 from __future__ import annotations
 
@@ -48,14 +53,15 @@ class Mocks:
     """One `missionkit sitl` process per robot (as each real vehicle runs its own autopilot),
     serving n robots on free TCP ports."""
 
-    def __init__(self, n: int, workdir: Path):
+    def __init__(self, n: int, workdir: Path, latency_s: float = 0.0):
         base = yaml.safe_load((ROOT / "missions/fleets/paper-n8.yaml").read_text())
         robots = [{"name": f"r{i}", "sysid": i, "connection": f"tcp:127.0.0.1:{free_port()}"} for i in range(1, n + 1)]
         self.procs = []
         for r in robots:
             one = workdir / f"mock-{n}-{r['name']}.yaml"
             one.write_text(yaml.safe_dump({**base, "robots": [r]}))
-            self.procs.append(subprocess.Popen([sys.executable, "-m", "missionkit.cli", "sitl", "--fleet", str(one)],
+            extra = ["--latency", str(latency_s)] if latency_s else []
+            self.procs.append(subprocess.Popen([sys.executable, "-m", "missionkit.cli", "sitl", "--fleet", str(one), *extra],
                                                stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True))
         for proc in self.procs:
             proc.stdout.readline()
@@ -63,6 +69,15 @@ class Mocks:
         self.path = workdir / f"fleet-{n}.yaml"
         self.path.write_text(yaml.safe_dump({**base, "robots": robots}))
         self.fleet = load_fleet(self.path)
+
+    def cpu_seconds(self) -> float:
+        """User + system CPU time used so far by every mock process."""
+        tick = os.sysconf("SC_CLK_TCK")
+        total = 0.0
+        for proc in self.procs:
+            fields = Path(f"/proc/{proc.pid}/stat").read_text().rsplit(")", 1)[1].split()
+            total += (int(fields[11]) + int(fields[12])) / tick
+        return total
 
     def close(self) -> None:
         for proc in self.procs:
@@ -72,8 +87,8 @@ class Mocks:
 
 
 def time_missionkit(fleet, items: list[MissionItem]) -> tuple[float, float]:
-    """Wall time of the whole job (heartbeat wait, upload, read-back) and of the upload phase alone
-    (first item request to final ACK, the slowest robot's)."""
+    """Wall time of the whole job (heartbeat, upload, read-back) and of the upload phase alone
+    (MISSION_COUNT to final ACK, the slowest robot's)."""
     marks: dict[tuple[str, str], float] = {}
 
     def progress(robot: str, phase: str, done: int, total: int) -> None:
@@ -111,26 +126,45 @@ def time_mavproxy(connection: str, path: Path, workdir: Path) -> tuple[float, fl
     return elapsed, own
 
 
+def run_fleet(n: int, items: list[MissionItem], runs: int, work: Path, latency_s: float = 0.0) -> dict:
+    """Median wall, upload phase and CPU-seconds (mocks, uploader) of `runs` jobs to n mocks."""
+    mocks = Mocks(n, work, latency_s)
+    rows = []
+    try:
+        for _ in range(runs):
+            mock0, own0 = mocks.cpu_seconds(), time.process_time()
+            wall, upload = time_missionkit(mocks.fleet, items)
+            rows.append((wall, upload, mocks.cpu_seconds() - mock0, time.process_time() - own0))
+    finally:
+        mocks.close()
+    wall, upload, mock_cpu, own_cpu = (statistics.median(r[i] for r in rows) for i in range(4))
+    return {"wall": wall, "upload": upload, "mock_cpu": mock_cpu, "own_cpu": own_cpu}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--items", type=int, default=1000)
     ap.add_argument("--runs", type=int, default=3)
+    ap.add_argument("--latency-ms", type=float, default=2.0, help="added latency each way in the second pass (0: skip)")
     args = ap.parse_args()
     items = mission(args.items)
+    cores = os.cpu_count() or 1
     with tempfile.TemporaryDirectory() as tmp:
         work = Path(tmp)
-        figures = {}
+        fig = {}
         for n in (1, 8):
-            mocks = Mocks(n, work)
-            try:
-                runs = [time_missionkit(mocks.fleet, items) for _ in range(args.runs)]
-            finally:
-                mocks.close()
-            figures[n] = statistics.median(r[0] for r in runs)
-            up = statistics.median(r[1] for r in runs)
-            print(f"missionkit  {n} robot(s) x {args.items} items: {figures[n]:.2f} s in all (heartbeat wait, upload, "
-                  f"read-back), upload phase {up:.2f} s, {n * args.items / figures[n]:.0f} items/s verified")
-        print(f"8 vs 1 robot: {figures[8] / figures[1]:.2f}x (target <= 2x)")
+            f = fig[n] = run_fleet(n, items, args.runs, work)
+            floor = max(f["own_cpu"], (f["mock_cpu"] + f["own_cpu"]) / cores)
+            print(f"missionkit  {n} robot(s) x {args.items} items: {f['wall']:.2f} s in all (heartbeat, upload, "
+                  f"read-back), upload phase {f['upload']:.2f} s, {n * args.items / f['wall']:.0f} items/s verified; "
+                  f"CPU {f['mock_cpu']:.2f} s in the mocks + {f['own_cpu']:.2f} s in missionkit, "
+                  f"floor on {cores} cores {floor:.2f} s")
+        print(f"8 vs 1 robot: {fig[8]['wall'] / fig[1]['wall']:.2f}x (target <= 2x); one after another would take "
+              f"{8 * fig[1]['wall']:.2f} s, {8 * fig[1]['wall'] / fig[8]['wall']:.1f}x longer")
+        if args.latency_ms > 0:
+            lat = {n: run_fleet(n, items, 1, work, args.latency_ms / 1000) for n in (1, 8)}
+            print(f"with {args.latency_ms:g} ms added each way: 1 robot {lat[1]['wall']:.2f} s, 8 robots "
+                  f"{lat[8]['wall']:.2f} s, 8 vs 1 robot: {lat[8]['wall'] / lat[1]['wall']:.2f}x")
         wp = work / "mission.waypoints"
         wp.write_text(waypoints_text(Mission("r1", 1, 1, 1, tuple(items))))
         mocks = Mocks(1, work)
@@ -149,6 +183,8 @@ def main() -> None:
             mp_upload = statistics.median(detected)
             print(f"missionkit upload phase {mk_upload:.2f} s / MAVProxy from detecting the vehicle to ACK "
                   f"{mp_upload:.2f} s = {mk_upload / mp_upload:.2f} (target <= 0.5)")
+            print(f"missionkit whole job with read-back {mk_all:.2f} s / MAVProxy from detecting the vehicle to ACK "
+                  f"{mp_upload:.2f} s = {mk_all / mp_upload:.2f}")
         print(f"missionkit whole job with read-back {mk_all:.2f} s / MAVProxy launch to ACK {wall:.2f} s = {mk_all / wall:.2f}")
 
 

@@ -8,9 +8,7 @@ import sys
 from pathlib import Path
 from typing import Callable, Sequence
 
-from missionkit.constraints import table_one, virtual_robot
 from missionkit.errors import InputError
-from missionkit.field import builtin_field_ids, load_field
 from missionkit.files import write_atomic
 from missionkit.fleet import load_fleet
 
@@ -24,6 +22,8 @@ def _trunc(value: float, decimals: int) -> str:
 
 
 def cmd_fields(args: argparse.Namespace) -> int:
+    from missionkit.field import builtin_field_ids, load_field
+
     rows = []
     for fid in builtin_field_ids():
         f = load_field(fid)
@@ -38,6 +38,8 @@ def cmd_fields(args: argparse.Namespace) -> int:
 
 
 def cmd_constraints(args: argparse.Namespace) -> int:
+    from missionkit.constraints import table_one, virtual_robot
+
     fleet = load_fleet(args.fleet)
     if args.table is not None:
         if args.table < 1:
@@ -104,6 +106,7 @@ def _formats(text: str) -> list[str]:
 
 
 def _plan_from_args(args: argparse.Namespace):
+    from missionkit.field import load_field
     from missionkit.planner.plan import plan
 
     fleet = load_fleet(args.fleet)
@@ -139,17 +142,23 @@ def cmd_show(args: argparse.Namespace) -> int:
 
 def cmd_upload(args: argparse.Namespace) -> int:
     from missionkit.link.report import print_results
-    from missionkit.link.upload import load_params, run_upload
+    from missionkit.link.upload import load_mission_dir, load_params, run_upload, upload_missions
 
     if args.timeout <= 0 or not math.isfinite(args.timeout):
         raise InputError(f"--timeout: must be a positive number of seconds, got {args.timeout}")
     if args.part < 1:
         raise InputError(f"--part: parts are numbered from 1, got {args.part}")
     params = load_params(args.params) if args.params else {}
-    result = _plan_from_args(args)
-    results = run_upload(result, part=args.part, max_items=args.max_items, timeout=args.timeout,
-                         any_vehicle=args.any_vehicle, force=args.force, params=params, sitl=args.sitl,
-                         progress=not args.json and sys.stdout.isatty())
+    options = dict(timeout=args.timeout, any_vehicle=args.any_vehicle, force=args.force, params=params,
+                   sitl=args.sitl, progress=not args.json and sys.stdout.isatty())
+    if args.missions is not None:
+        if args.max_items is not None or args.crs or args.headland is not None:
+            raise InputError("--missions: uploads exported files as they are; --max-items, --crs and --headland "
+                             "apply only with --field")
+        fleet = load_fleet(args.fleet)
+        results = upload_missions(fleet, load_mission_dir(fleet, args.missions, args.part), **options)
+    else:
+        results = run_upload(_plan_from_args(args), part=args.part, max_items=args.max_items, **options)
     print_results(results, as_json=args.json)
     return 0 if all(r.result == "verified" for r in results) else EXIT_FAILED
 
@@ -197,7 +206,10 @@ def build_parser() -> argparse.ArgumentParser:
     s.set_defaults(func=cmd_export)
 
     s = sub.add_parser("upload", help="plan, build and upload every robot's mission, and prove each by reading it back")
-    s.add_argument("--field", required=True, help="built-in field id (F1..F6) or a GeoJSON/KML file")
+    source = s.add_mutually_exclusive_group(required=True)
+    source.add_argument("--field", help="built-in field id (F1..F6) or a GeoJSON/KML file: plan, then upload")
+    source.add_argument("--missions", metavar="DIR", help="upload the missions `missionkit export` wrote to DIR "
+                                                         "(<robot>.waypoints or .plan; <robot>-K with --part K)")
     s.add_argument("--fleet", required=True, help="fleet file (path, or a shipped name such as paper-n8)")
     s.add_argument("--timeout", type=float, default=10.0, help="seconds to wait for each vehicle's HEARTBEAT (default 10)")
     s.add_argument("--part", type=int, default=1, help="which part of split missions to upload (default 1)")

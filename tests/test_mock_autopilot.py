@@ -436,6 +436,16 @@ def test_clear_all_and_armed_in_auto(rover, gcs):
         == m.MAV_RESULT_FAILED  # no mission, no AUTO
 
 
+def test_request_message_sends_the_heartbeat_at_once_and_fails_for_a_message_it_lacks(rover, gcs):
+    mock = rover(telemetry_hz=0.01)  # its only periodic heartbeat went out at boot, before we connected
+    conn = gcs(mock)
+    assert command(conn, m.MAV_CMD_REQUEST_MESSAGE, m.MAVLINK_MSG_ID_HEARTBEAT).result == m.MAV_RESULT_ACCEPTED
+    hb = recv(conn, "HEARTBEAT", timeout=1.0)
+    assert hb is not None and (hb.type, hb.autopilot) == (m.MAV_TYPE_GROUND_ROVER, m.MAV_AUTOPILOT_ARDUPILOTMEGA)
+    assert command(conn, m.MAV_CMD_REQUEST_MESSAGE, m.MAVLINK_MSG_ID_AUTOPILOT_VERSION).result \
+        == m.MAV_RESULT_FAILED
+
+
 def test_armed_auto_option(rover, gcs):
     mock = rover(armed_auto=True)
     conn = gcs(mock)

@@ -289,3 +289,79 @@ def test_a_vehicle_that_is_not_a_rover_is_refused_unless_asked():
         plane.stop()
     assert refused.result == "failed" and "not a ground rover" in refused.error and "--any-vehicle" in refused.error
     assert accepted.result == "verified"
+
+
+def test_upload_asks_for_the_heartbeat_instead_of_waiting_for_it():
+    """A vehicle whose periodic heartbeat is far off (0.02 Hz) is still reached within a 3 s timeout:
+    the uploader asks for HEARTBEAT with MAV_CMD_REQUEST_MESSAGE, also to see INITIALISING end."""
+    mock = MockRover(init_seconds=0.6, telemetry_hz=0.02).start()
+    try:
+        mission = items(30)
+        [res] = upload_fleet(fleet_for([mock]), {"r1": mission}, timeout=3)
+        asked = [r for r in mock.received if r.type == "COMMAND_LONG"]
+        reads = [r for r in mock.received if r.type == "MISSION_REQUEST_INT"]
+    finally:
+        mock.stop()
+    assert res.result == "verified", res.error
+    assert len(asked) >= 2  # once at once, again while it was INITIALISING
+    # ArduPilot answers each read-back request on its own: the first four went out together
+    assert len(reads) == 30 and len({r.time for r in reads[:4]}) == 1 and reads[4].time > reads[0].time
+    assert stored(mock)[1:] == sent(mission)[1:]
+
+
+def _cli_fleet(tmp_path, n: int = 3):
+    import socket
+
+    import yaml
+
+    ports = []
+    for _ in range(n):
+        s = socket.socket()
+        s.bind(("127.0.0.1", 0))
+        ports.append(s.getsockname()[1])
+        s.close()
+    data = fleet_dict([f"tcp:127.0.0.1:{p}" for p in ports])
+    data["plan"]["max_steer_deg"] = 21
+    path = tmp_path / "fleet.yaml"
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+def test_upload_cli_sends_exported_files_as_they_are(capsys, tmp_path):
+    """`upload --missions DIR` uploads what `export` wrote (here edited by hand first) and proves it."""
+    from missionkit.cli import main
+    from missionkit.mission.formats import read_mission_file
+
+    fleet = _cli_fleet(tmp_path)
+    out = tmp_path / "out"
+    assert main(["export", "--field", "F5", "--fleet", str(fleet), "--out", str(out), "--format", "waypoints,plan"]) == 0
+    lines = (out / "r2.waypoints").read_text().splitlines()
+    (out / "r2.waypoints").write_text("\n".join(lines[:40]) + "\n")  # a user trims r2's mission
+    (out / "r3.waypoints").unlink()                                 # and keeps only r3's .plan
+    capsys.readouterr()
+    code = main(["upload", "--missions", str(out), "--fleet", str(fleet), "--sitl", "--json"])
+    res = json.loads(capsys.readouterr().out)
+    assert code == 0 and [r["result"] for r in res] == ["verified"] * 3
+    assert [r["items"] for r in res] == [len(read_mission_file(out / "r1.waypoints")), 39,
+                                         len(read_mission_file(out / "r3.plan"))]
+
+
+@pytest.mark.parametrize("setup, args, message", [
+    (lambda d: None, ["--missions", "{d}/nowhere"], "not a directory of exported missions"),
+    (lambda d: (d / "r1.waypoints").unlink(), ["--missions", "{d}"], "no mission for robot r1 (part 1)"),
+    (lambda d: (d / "r1-1.waypoints").write_text((d / "r1.waypoints").read_text()), ["--missions", "{d}"],
+     "remove the one left from an older export"),
+    (lambda d: None, ["--missions", "{d}", "--part", "2"], "expected r1-2.waypoints"),
+    (lambda d: None, ["--missions", "{d}", "--max-items", "100"], "apply only with --field"),
+])
+def test_upload_cli_refuses_a_bad_missions_directory(capsys, tmp_path, setup, args, message):
+    from missionkit.cli import main
+
+    fleet = _cli_fleet(tmp_path)
+    out = tmp_path / "out"
+    assert main(["export", "--field", "F5", "--fleet", str(fleet), "--out", str(out), "--format", "waypoints"]) == 0
+    setup(out)
+    capsys.readouterr()
+    code = main(["upload", "--fleet", str(fleet), *[a.format(d=out) for a in args]])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and message in err[0], err

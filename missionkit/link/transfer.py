@@ -4,9 +4,8 @@ from __future__ import annotations
 
 import math
 import os
+import struct
 from dataclasses import dataclass
-
-import numpy as np
 
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import ardupilotmega as mav  # noqa: E402
@@ -323,8 +322,12 @@ class Clear(_Machine):
         return self._finish(msg.type == mav.MAV_MISSION_ACCEPTED, msg.type, result_message(msg.type))
 
 
-def _f32(v: float) -> np.float32:
-    return np.float32(v)
+def _f32(v: float) -> float:
+    """The value as a MAVLink float field carries it (float32; beyond its range, infinite)."""
+    try:
+        return struct.unpack("<f", struct.pack("<f", v))[0]
+    except OverflowError:
+        return math.copysign(math.inf, v)
 
 
 POSITION_FRAMES = {0, 3, 5, 6, 10, 11}

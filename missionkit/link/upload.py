@@ -7,15 +7,17 @@ import re
 import time
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Iterator
+from typing import TYPE_CHECKING, Iterator
 
 from missionkit.errors import InputError
 from missionkit.fleet import Fleet, parse_connection
 from missionkit.link.fleet import RobotResult, signing_key, upload_fleet
 from missionkit.link.report import progress_bars
+from missionkit.mission.formats import read_mission_file
 from missionkit.mission.item import MissionItem
-from missionkit.mission.items import build_missions
-from missionkit.planner.plan import FleetPlan
+
+if TYPE_CHECKING:
+    from missionkit.planner.plan import FleetPlan
 
 _PARAM_NAME = re.compile(r"^[A-Z][A-Z0-9_]{0,15}$")
 
@@ -52,11 +54,35 @@ def load_params(path: str | Path) -> dict[str, float]:
 
 def mission_items(plan: FleetPlan, part: int, max_items: int | None) -> dict[str, list[MissionItem]]:
     """Part `part` of every robot's mission."""
+    from missionkit.mission.items import build_missions
+
     out = {}
     for rm in build_missions(plan, max_items):
         if part > len(rm.missions):
             raise InputError(f"--part {part}: {rm.robot}'s mission has only {len(rm.missions)} part(s)")
         out[rm.robot] = list(rm.missions[part - 1].items)
+    return out
+
+
+def load_mission_dir(fleet: Fleet, directory: str | Path, part: int = 1) -> dict[str, list[MissionItem]]:
+    """Every robot's mission from an export directory: `<robot>.waypoints` (or `.plan`), or
+    `<robot>-<part>` when the missions were split; two candidates for one robot are refused."""
+    d = Path(directory)
+    if not d.is_dir():
+        raise InputError(f"{d}: not a directory of exported missions")
+    stems = [f"{{r}}-{part}", "{r}"] if part == 1 else [f"{{r}}-{part}"]
+    out = {}
+    for r in fleet.robots:
+        found = [d / f"{stem.format(r=r.name)}{ext}" for stem in stems for ext in (".waypoints", ".plan")]
+        found = [f for f in found if f.is_file()]
+        if not found:
+            names = " or ".join(f"{stem.format(r=r.name)}.waypoints" for stem in stems)
+            raise InputError(f"{d}: no mission for robot {r.name} (part {part}): expected {names} (or .plan)")
+        waypoints = [f for f in found if f.suffix == ".waypoints"]
+        if len({f.stem for f in found}) > 1:
+            raise InputError(f"{d}: both {found[0].name} and {found[-1].name} hold a mission for {r.name}; "
+                             "remove the one left from an older export")
+        out[r.name] = read_mission_file((waypoints or found)[0])
     return out
 
 
@@ -97,22 +123,27 @@ def mocks_for(fleet: Fleet, **options) -> Iterator[list]:
             hub.stop()
 
 
-def run_upload(plan: FleetPlan, part: int = 1, max_items: int | None = None, timeout: float = 10.0,
-               any_vehicle: bool = False, force: bool = False, params: dict[str, float] | None = None,
-               sitl: bool = False, progress: bool = False) -> list[RobotResult]:
+def run_upload(plan: FleetPlan, part: int = 1, max_items: int | None = None, **options) -> list[RobotResult]:
     """Build every robot's mission and upload part `part` to all robots at once, proving each by
-    read-back; with `sitl`, against mocks started on the robots' connections."""
-    missions = mission_items(plan, part, max_items)
-    robots = [r.name for r in plan.fleet.robots]
+    read-back (options as for `upload_missions`)."""
+    return upload_missions(plan.fleet, mission_items(plan, part, max_items), **options)
+
+
+def upload_missions(fleet: Fleet, missions: dict[str, list[MissionItem]], timeout: float = 10.0,
+                    any_vehicle: bool = False, force: bool = False, params: dict[str, float] | None = None,
+                    sitl: bool = False, progress: bool = False) -> list[RobotResult]:
+    """Upload each robot's mission to all robots at once, proving each by read-back; with `sitl`,
+    against mocks started on the robots' connections; `progress` draws one bar per robot."""
+    robots = [r.name for r in fleet.robots]
 
     def go() -> list[RobotResult]:
         with progress_bars(robots, progress) as update:
-            return upload_fleet(plan.fleet, missions, timeout=timeout, any_vehicle=any_vehicle, force=force,
+            return upload_fleet(fleet, missions, timeout=timeout, any_vehicle=any_vehicle, force=force,
                                 params=params, progress=update)
 
     if not sitl:
         return go()
-    with mocks_for(plan.fleet):
+    with mocks_for(fleet):
         return go()
 
 

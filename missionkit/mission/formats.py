@@ -8,9 +8,7 @@ import os
 import re
 import xml.etree.ElementTree as ET
 from pathlib import Path
-from typing import Any, Callable, Iterator
-
-from shapely.geometry import MultiPolygon, Polygon, mapping
+from typing import TYPE_CHECKING, Any, Callable, Iterator
 
 from missionkit.errors import InputError
 from missionkit.mission.item import (
@@ -28,7 +26,10 @@ _WPL_SEP = re.compile(r"[\s,]+")
 _INT = re.compile(r"[+-]?\d+")
 _FLOAT = re.compile(r"[+-]?(?:(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?|nan|inf|infinity)", re.IGNORECASE)
 KML_NS = "http://www.opengis.net/kml/2.2"
-Polygonal = Polygon | MultiPolygon
+if TYPE_CHECKING:
+    from shapely.geometry import MultiPolygon, Polygon
+
+    Polygonal = Polygon | MultiPolygon
 
 
 def _num(v: float) -> str:
@@ -258,6 +259,8 @@ def _speed_changes(mission: Mission) -> Iterator[tuple[MissionItem, tuple[float,
 
 def fleet_geojson(field_lonlat: Polygonal, work_lonlat: Polygonal, missions: list[Mission]) -> dict:
     """A FeatureCollection: field, working area, each mission part's waypoints and its speed changes."""
+    from shapely.geometry import mapping
+
     features: list[dict] = [
         {"type": "Feature", "properties": {"kind": "field"}, "geometry": mapping(field_lonlat)},
         {"type": "Feature", "properties": {"kind": "working_area"}, "geometry": mapping(work_lonlat)},
@@ -329,7 +332,7 @@ def _kml_polygon_placemark(doc: ET.Element, name: str, style: str, geom: Polygon
     pm = _el(doc, "Placemark")
     _el(pm, "name", name)
     _el(pm, "styleUrl", f"#{style}")
-    parent = _el(pm, "MultiGeometry") if isinstance(geom, MultiPolygon) else pm
+    parent = _el(pm, "MultiGeometry") if geom.geom_type == "MultiPolygon" else pm
     for poly in getattr(geom, "geoms", [geom]):
         kpoly = _el(parent, "Polygon")
         rings = [("outerBoundaryIs", poly.exterior)] + [("innerBoundaryIs", r) for r in poly.interiors]
