@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import re
 import shutil
 import socket
 import statistics
@@ -105,22 +106,22 @@ def time_missionkit(fleet, items: list[MissionItem]) -> tuple[float, float]:
 
 
 def time_mavproxy(connection: str, path: Path, workdir: Path) -> tuple[float, float | None]:
-    """Wall time from launching MAVProxy to its 'MISSION_ACK ... ACCEPTED', and from its 'Detected
-    vehicle' line to that ACK (the upload, with its reading of the file)."""
+    """Wall time from launching MAVProxy to its 'MISSION_ACK ... ACCEPTED', and MAVProxy's own
+    figure for the upload ('Loaded N waypoints in T s': from `wp load` to the last item sent)."""
     exe = shutil.which("mavproxy.py") or str(Path(sys.executable).parent / "mavproxy.py")
     t = time.perf_counter()
     proc = subprocess.Popen([exe, f"--master={connection}", "--target-system=1", "--non-interactive",
                              "--default-modules=wp", f"--cmd=wp load {path}"], cwd=workdir, stdin=subprocess.DEVNULL,
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                             env={**os.environ, "PYTHONUNBUFFERED": "1"})
-    detected = None
+    own = None
     for line in proc.stdout:
-        if "Detected vehicle" in line and detected is None:
-            detected = time.perf_counter()
+        found = re.search(r"Loaded \d+ waypoints in ([\d.]+)s", line)
+        if found:
+            own = float(found.group(1))
         if "ACCEPTED" in line:
             break
-    end = time.perf_counter()
-    elapsed, own = end - t, (end - detected if detected else None)
+    elapsed = time.perf_counter() - t
     proc.terminate()
     proc.communicate(timeout=20)
     return elapsed, own
@@ -139,6 +140,17 @@ def run_fleet(n: int, items: list[MissionItem], runs: int, work: Path, latency_s
         mocks.close()
     wall, upload, mock_cpu, own_cpu = (statistics.median(r[i] for r in rows) for i in range(4))
     return {"wall": wall, "upload": upload, "mock_cpu": mock_cpu, "own_cpu": own_cpu}
+
+
+def time_missionkit_cli(fleet_path: Path, missions: Path) -> float:
+    """Wall time from launching `missionkit upload --missions DIR` to its exit (upload and read-back)."""
+    t = time.perf_counter()
+    proc = subprocess.run([sys.executable, "-m", "missionkit.cli", "upload", "--missions", str(missions),
+                           "--fleet", str(fleet_path), "--json"], capture_output=True, text=True)
+    elapsed = time.perf_counter() - t
+    if proc.returncode != 0:
+        raise SystemExit(f"missionkit upload failed: {proc.stdout}{proc.stderr}")
+    return elapsed
 
 
 def main() -> None:
@@ -165,13 +177,15 @@ def main() -> None:
             lat = {n: run_fleet(n, items, 1, work, args.latency_ms / 1000) for n in (1, 8)}
             print(f"with {args.latency_ms:g} ms added each way: 1 robot {lat[1]['wall']:.2f} s, 8 robots "
                   f"{lat[8]['wall']:.2f} s, 8 vs 1 robot: {lat[8]['wall'] / lat[1]['wall']:.2f}x")
-        wp = work / "mission.waypoints"
+        (work / "missions").mkdir()
+        wp = work / "missions" / "r1.waypoints"
         wp.write_text(waypoints_text(Mission("r1", 1, 1, 1, tuple(items))))
         mocks = Mocks(1, work)
         try:
             connection = mocks.fleet.robots[0].connection
             mp = [time_mavproxy(connection, wp, work) for _ in range(args.runs)]
             mk = [time_missionkit(mocks.fleet, items) for _ in range(args.runs)]
+            cli = [time_missionkit_cli(mocks.path, wp.parent) for _ in range(args.runs)]
         finally:
             mocks.close()
         wall = statistics.median(t for t, _ in mp)
@@ -181,11 +195,14 @@ def main() -> None:
         detected = [o for _, o in mp if o is not None]
         if detected:
             mp_upload = statistics.median(detected)
-            print(f"missionkit upload phase {mk_upload:.2f} s / MAVProxy from detecting the vehicle to ACK "
+            print(f"missionkit upload phase (MISSION_COUNT to ACK) {mk_upload:.2f} s / MAVProxy's own upload time "
                   f"{mp_upload:.2f} s = {mk_upload / mp_upload:.2f} (target <= 0.5)")
-            print(f"missionkit whole job with read-back {mk_all:.2f} s / MAVProxy from detecting the vehicle to ACK "
+            print(f"missionkit whole job (heartbeat, upload, read-back) {mk_all:.2f} s / MAVProxy's own upload time "
                   f"{mp_upload:.2f} s = {mk_all / mp_upload:.2f}")
         print(f"missionkit whole job with read-back {mk_all:.2f} s / MAVProxy launch to ACK {wall:.2f} s = {mk_all / wall:.2f}")
+        mk_cli = statistics.median(cli)
+        print(f"as commands: `missionkit upload --missions` launch to exit (upload and read-back) {mk_cli:.2f} s / "
+              f"MAVProxy launch to ACK (upload only) {wall:.2f} s = {mk_cli / wall:.2f} (target <= 0.5)")
 
 
 if __name__ == "__main__":
