@@ -117,7 +117,7 @@ def _plan_from_args(args: argparse.Namespace):
 
 
 def cmd_export(args: argparse.Namespace) -> int:
-    from missionkit.mission.export import export_files
+    from missionkit.mission.export import export_files, stale_mission_files
 
     formats = _formats(args.format)
     if args.max_items is not None and args.max_items < 3:
@@ -127,6 +127,10 @@ def cmd_export(args: argparse.Namespace) -> int:
     out = Path(args.out)
     for name, data in files.items():
         write_atomic(out / name, data)
+    listing = [f.name for f in out.iterdir() if f.is_file()]
+    for name in stale_mission_files(listing, [r.name for r in result.fleet.robots], files):
+        (out / name).unlink()
+        lines.append(f"removed {name}: left by an older export")
     print("\n".join(lines))
     print(f"wrote {len(files)} files in {out}")
     return 0

@@ -66,6 +66,19 @@ def test_split_missions_are_named_by_part(capsys, tmp_path):
         assert len(parse_waypoints((tmp_path / name).read_text(), name)) <= 150
 
 
+def test_a_new_export_removes_parts_left_by_an_older_one(capsys, tmp_path):
+    """Split first, then export whole: the old `<robot>-k` files would be uploaded by mistake."""
+    args = ["export", "--field", "F2", "--fleet", "paper-n4", "--out", str(tmp_path), "--format", "waypoints,plan"]
+    assert run(capsys, *args, "--max-items", "150")[0] == 0
+    (tmp_path / "notes.plan").write_text("{}")       # not a robot's: left alone
+    assert (tmp_path / "r1-2.waypoints").exists()
+    code, out, _ = run(capsys, *args)
+    assert code == 0 and "removed r1-2.waypoints: left by an older export" in out
+    robots = {"r1", "r2", "r3", "r4"}
+    assert {p.stem for p in tmp_path.glob("*.waypoints")} == robots
+    assert {p.stem for p in tmp_path.glob("*.plan")} == robots | {"notes"}
+
+
 def test_failed_export_leaves_existing_files_whole(capsys, tmp_path, monkeypatch):
     (tmp_path / "r1.waypoints").write_text("OLD")
     real = os.replace
@@ -138,3 +151,11 @@ def test_mavproxy_loads_the_exported_file_into_an_autopilot(f3_export, tmp_path)
         # MAVProxy goes through float degrees and truncates to 1e-7 (the notes' int() pitfall): one unit
         assert abs(a.x - b.x) <= 1 and abs(a.y - b.y) <= 1
         assert abs(a.param2 - b.param2) < 1e-6
+
+
+def test_stale_mission_files_know_robot_names_with_dashes():
+    from missionkit.mission.export import stale_mission_files
+
+    listing = ["row-1.waypoints", "row-1-2.waypoints", "row-10.plan", "row-1.plan", "other.waypoints", "summary.json"]
+    written = {"row-1.waypoints": "", "row-1.plan": ""}
+    assert stale_mission_files(listing, ["row-1", "row-10"], written) == ["row-1-2.waypoints", "row-10.plan"]

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import json
+import re
 
 from missionkit.mission.densify import polyline_deviation
 from missionkit.mission.formats import fleet_geojson, fleet_kml, plan_json, waypoints_text
@@ -57,3 +58,16 @@ def export_files(plan: FleetPlan, formats: list[str], max_items: int | None = No
         for r in rows
     ]
     return files, lines
+
+
+def stale_mission_files(existing: list[str], robots: list[str], written: dict[str, str]) -> list[str]:
+    """Mission files of these robots (`<robot>.ext` or `<robot>-<k>.ext`) in a directory listing
+    that this export did not write: parts left by an older export, which would be uploaded by mistake."""
+    pattern = re.compile(r"^(?P<robot>.+?)(?:-\d+)?\.(?:waypoints|plan)$")
+    names = set(robots)
+    stale = []
+    for name in existing:
+        found = pattern.match(name)
+        if found and name not in written and (found.group("robot") in names or name.rsplit(".", 1)[0] in names):
+            stale.append(name)
+    return sorted(stale)
