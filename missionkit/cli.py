@@ -4,6 +4,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
 from pathlib import Path
 from typing import Callable, Sequence
@@ -253,6 +254,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     except InputError as e:
         print(f"missionkit: error: {e}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    except BrokenPipeError:
+        # the reader went away (`| head`): stop quietly, as other command-line tools do
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return EXIT_FAILED
     except OSError as e:
         print(f"missionkit: error: {e.filename or ''}: {e.strerror or e}", file=sys.stderr)
         return EXIT_FAILED

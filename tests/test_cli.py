@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 
@@ -145,3 +146,18 @@ def test_plan_writes_one_csv_per_robot(capsys, tmp_path):
     import shapely
 
     assert shapely.contains_xy(field, tables["r1"][:, 4], tables["r1"][:, 3]).all()
+
+
+def test_a_closed_output_pipe_ends_quietly():
+    """`missionkit … | head` must not print an error when head stops reading."""
+    import subprocess
+    import sys
+
+    r, w = os.pipe()
+    os.close(r)
+    try:
+        proc = subprocess.run([sys.executable, "-m", "missionkit.cli", "constraints", "--fleet", "paper-n8",
+                               "--table", "10"], stdout=w, stderr=subprocess.PIPE, text=True, timeout=60)
+    finally:
+        os.close(w)
+    assert proc.returncode == 1 and proc.stderr == ""
