@@ -68,6 +68,24 @@ def test_windowed_read_back_asks_again_for_every_unanswered_request_on_timeout()
     assert d.outcome.ok and out[0].get_type() == "MISSION_ACK"
 
 
+def test_a_timeout_halves_the_window_and_answers_widen_it_again():
+    d = Download(VEHICLE, window=4)
+    d.start(0.0)
+    assert requested(d.feed(count(40), 0.0)) == [0, 1, 2, 3]
+    assert requested(d.tick(0.3)) == [0, 1, 2, 3]        # every answer lost: ask again...
+    assert d.window == 2                                  # ...and keep fewer in flight
+    assert requested(d.feed(answer(0), 0.31)) == []       # 3 still unanswered > window 2
+    assert requested(d.feed(answer(1), 0.32)) == [4]      # 2 answers in a row: window 3
+    assert d.window == 3
+    assert requested(d.feed(answer(2), 0.33)) == [5]
+    assert requested(d.feed(answer(3), 0.34)) == [6]
+    assert requested(d.feed(answer(4), 0.35)) == [7, 8]   # 3 in a row: window 4, the most asked for
+    assert d.window == 4
+    for seq in range(5, 40):
+        d.feed(answer(seq), 0.36)
+    assert d.outcome.ok and d.window == 4
+
+
 def test_lockstep_read_back_is_the_default():
     d = Download(VEHICLE)
     d.start(0.0)

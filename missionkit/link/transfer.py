@@ -217,8 +217,10 @@ class Upload(_Machine):
 
 class Download(_Machine):
     """MISSION_REQUEST_LIST → MISSION_COUNT → MISSION_REQUEST_INT for each seq → MISSION_ITEM_INT →
-    our MISSION_ACK. With `window` > 1 that many requests are kept in flight: ArduPilot answers
-    each request on its own, so the read-back costs count/window round trips instead of count.
+    our MISSION_ACK. With `window` > 1 up to that many requests are kept in flight: ArduPilot
+    answers each request on its own, so the read-back costs count/window round trips instead of
+    count. A timeout halves the window (a vehicle short of transmit space drops answers) and each
+    `window` answers in a row without one widen it again by one, up to the `window` asked for.
     Duplicates and stray items are ignored; on a timeout every unanswered request is asked again."""
 
     def __init__(self, target_system: int, target_component: int = 1, mission_type: int = 0,
@@ -227,7 +229,8 @@ class Download(_Machine):
         if window < 1:
             raise ValueError(f"window must be >= 1, got {window}")
         self.gcs_system = gcs_system
-        self.window = window
+        self.max_window = self.window = window
+        self._streak = 0
         self.count: int | None = None
         self.received: dict[int, MissionItem] = {}
         self._next = 0
@@ -270,6 +273,9 @@ class Download(_Machine):
                 self._srtt = rtt if self._srtt is None else 0.875 * self._srtt + 0.125 * rtt
             self.received[msg.seq] = item_from_message(msg)
             self.progress = len(self.received)
+            self._streak += 1
+            if self._streak >= self.window and self.window < self.max_window:
+                self.window, self._streak = self.window + 1, 0
             if len(self.received) == self.count:
                 return self._finish_ok()
             return self._fill(now)
@@ -288,6 +294,7 @@ class Download(_Machine):
         if self._tries > self._allowed:
             return self._finish(False, None, self._timeout_message())
         self._deadline = now + self._timeout
+        self.window, self._streak = max(1, self.window // 2), 0
         for seq in self._asked:
             self._asked[seq] = None
         return [self._request(seq) for seq in sorted(self._asked)]
