@@ -23,7 +23,13 @@ def start_mocks(n: int, host: str = "127.0.0.1", transport: str = "tcp", **optio
 
 def start_shared_udp(n: int, host: str = "127.0.0.1", port: int = 0, **options: Any) -> list[MockRover]:
     """Start n MockRovers (sysids 1..n) answering on ONE UDP port, each only to what targets it (or 0)."""
-    hub = Hub(f"udp:{host}:{port}")
+    return start_shared(n, f"udp:{host}:{port}", **options)
+
+
+def start_shared(n: int, connection: str, **options: Any) -> list[MockRover]:
+    """Start n MockRovers (sysids 1..n) behind one endpoint: a served port, or with 'udpout:HOST:PORT'
+    one socket calling a listening ground station (SITL's --out, mavlink-router)."""
+    hub = Hub(connection)
     mocks: list[MockRover] = []
     try:
         for sysid in range(1, n + 1):

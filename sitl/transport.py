@@ -36,12 +36,14 @@ class Peer:
 
 
 def parse_serving(connection: str) -> tuple[str, str, int]:
-    """Split 'tcp:HOST:PORT', 'tcpin:', 'udp:' or 'udpin:' into ('tcp' or 'udp', host, port)."""
+    """Split 'tcp:HOST:PORT', 'tcpin:', 'udp:', 'udpin:' or 'udpout:' into ('tcp', 'udp' or
+    'udpout', host, port). 'udpout' calls a listening ground station, as SITL's --out does."""
     scheme, _, rest = connection.partition(":")
     host, _, port = rest.rpartition(":")
-    kinds = {"tcp": "tcp", "tcpin": "tcp", "udp": "udp", "udpin": "udp"}
+    kinds = {"tcp": "tcp", "tcpin": "tcp", "udp": "udp", "udpin": "udp", "udpout": "udpout"}
     if scheme not in kinds or not host or not port.isdigit():
-        raise ValueError(f"cannot serve {connection!r}: expected tcp:HOST:PORT or udp:HOST:PORT (udpin: too)")
+        raise ValueError(f"cannot serve {connection!r}: expected tcp:HOST:PORT, udp:HOST:PORT (udpin: too) "
+                         "or udpout:HOST:PORT")
     return kinds[scheme], host.strip("[]"), int(port)
 
 
@@ -55,14 +57,20 @@ class Hub:
             self.host, port, type=socket.SOCK_STREAM if self.kind == "tcp" else socket.SOCK_DGRAM)[0]
         self._sock = socket.socket(family, socktype, proto)
         self._sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
-        self._sock.bind(addr)
+        if self.kind == "udpout":
+            self._sock.bind(("::", 0) if family == socket.AF_INET6 else ("0.0.0.0", 0))
+            self.port: int = port
+        else:
+            self._sock.bind(addr)
+            self.port = self._sock.getsockname()[1]
         if self.kind == "tcp":
             self._sock.listen(8)
-        self.port: int = self._sock.getsockname()[1]
         self._sel = selectors.DefaultSelector()
         self._sel.register(self._sock, selectors.EVENT_READ, None)
         self._peers: dict[Any, Peer] = {}
         self._ordinals = itertools.count()
+        if self.kind == "udpout":
+            self._peers[addr] = Peer(next(self._ordinals), addr, parser=wire.new_parser(signing_key))
         self._vehicles: list[Vehicle] = []
         self._lock = threading.RLock()
         self._stop = threading.Event()
@@ -75,9 +83,11 @@ class Hub:
 
     @property
     def gcs_connection(self) -> str:
-        """What a pymavlink ground station passes to mavlink_connection to reach this hub."""
+        """What a pymavlink ground station passes to mavlink_connection to reach this hub (for
+        'udpout', the port it must listen on)."""
         host = f"[{self.host}]" if ":" in self.host else self.host
-        return f"tcp:{host}:{self.port}" if self.kind == "tcp" else f"udpout:{host}:{self.port}"
+        scheme = {"tcp": "tcp", "udp": "udpout", "udpout": "udpin"}[self.kind]
+        return f"{scheme}:{host}:{self.port}"
 
     def attach(self, vehicle: Vehicle) -> None:
         """Start handing messages and ticks to `vehicle`."""

@@ -586,6 +586,21 @@ def test_udp_replies_to_sender(rover, gcs):
     assert recv(conn, "HEARTBEAT") is not None  # telemetry now streams to this peer
 
 
+def test_udpout_calls_a_listening_ground_station(rover, stack):
+    """Like SITL's --out: the vehicle sends first, to a ground station that only listens."""
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind(("127.0.0.1", 0))
+    port = s.getsockname()[1]
+    s.close()
+    conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=255)
+    stack.callback(conn.close)
+    mock = rover(connection=f"udpout:127.0.0.1:{port}")
+    assert mock.gcs_connection == f"udpin:127.0.0.1:{port}"
+    assert recv(conn, "HEARTBEAT").get_srcSystem() == 1
+    conn.mav.param_request_read_send(1, 1, b"WP_RADIUS", -1)
+    assert recv(conn, "PARAM_VALUE").param_value == 2.0
+
+
 def test_shared_udp_answers_per_sysid(stack, gcs):
     mocks = start_shared_udp(3, **FAST)
     stack.callback(stop_all, mocks)

@@ -14,7 +14,7 @@ from missionkit.mission.item import MissionItem
 from missionkit.planner.plan import plan
 from missionkit.mission.items import build_missions
 from sitl.fixture import fleet_dict
-from sitl.fleet import start_mocks, start_shared_udp, stop_all
+from sitl.fleet import start_mocks, start_shared, start_shared_udp, stop_all
 from sitl.mock import MockRover
 
 
@@ -181,6 +181,28 @@ def test_several_vehicles_on_one_udp_port():
     assert [r.result for r in results] == ["verified"] * 3, [r.error for r in results]
 
 
+def test_vehicles_calling_one_listening_ground_station_port():
+    """Three vehicles sending to one udpin port (SITL --out, mavlink-router): the ground station
+    cannot speak first, and one socket carries every vehicle."""
+    import socket
+
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind(("127.0.0.1", 0))
+    port = s.getsockname()[1]
+    s.close()
+    mocks = start_shared(3, f"udpout:127.0.0.1:{port}", init_seconds=0.1, telemetry_hz=2.0)
+    try:
+        fleet = fleet_for(mocks)
+        assert {r.connection for r in fleet.robots} == {f"udpin:127.0.0.1:{port}"}
+        missions = {f"r{i}": items(30 + i) for i in (1, 2, 3)}
+        results = upload_fleet(fleet, missions, timeout=5)
+        held = [stored(m) for m in mocks]
+    finally:
+        stop_all(mocks)
+    assert [r.result for r in results] == ["verified"] * 3, [r.error for r in results]
+    assert [h[1:] for h in held] == [sent(missions[f"r{i}"])[1:] for i in (1, 2, 3)]
+
+
 def test_upload_cli_main_job_with_sitl(capsys, tmp_path):
     import socket
 
@@ -325,6 +347,27 @@ def _cli_fleet(tmp_path, n: int = 3):
     path = tmp_path / "fleet.yaml"
     path.write_text(yaml.safe_dump(data))
     return path
+
+
+def test_upload_cli_sitl_calls_a_listening_ground_station(capsys, tmp_path):
+    """--sitl with robots on one udpin: connection starts mocks that call that port."""
+    import socket
+
+    import yaml
+
+    from missionkit.cli import main
+
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind(("127.0.0.1", 0))
+    port = s.getsockname()[1]
+    s.close()
+    data = fleet_dict([f"udpin:0.0.0.0:{port}"] * 3)
+    data["plan"]["max_steer_deg"] = 21
+    path = tmp_path / "fleet.yaml"
+    path.write_text(yaml.safe_dump(data))
+    code = main(["upload", "--field", "F5", "--fleet", str(path), "--sitl", "--json"])
+    out = json.loads(capsys.readouterr().out)
+    assert code == 0 and [r["result"] for r in out] == ["verified"] * 3, out
 
 
 def test_upload_cli_sends_exported_files_as_they_are(capsys, tmp_path):

@@ -93,7 +93,11 @@ def _mock_endpoint(connection: str) -> str:
         return f"tcp:{host}:{port}"
     if scheme == "udpout":
         return f"udp:{host}:{port}"
-    raise InputError(f"{connection}: --sitl serves tcp: and udpout: connections only (a mock cannot call a listening ground station)")
+    if scheme in ("udpin", "udp"):
+        # the ground station listens: the mock calls it, as SITL's --out does
+        host = {"0.0.0.0": "127.0.0.1", "::": "::1"}.get(host, host)
+        return f"udpout:{host}:{port}"
+    raise InputError(f"{connection}: --sitl serves tcp:, udpout: and udpin: connections only")
 
 
 @contextmanager
