@@ -147,23 +147,26 @@ def cmd_show(args: argparse.Namespace) -> int:
 
 def cmd_upload(args: argparse.Namespace) -> int:
     from missionkit.link.report import print_results
-    from missionkit.link.upload import load_mission_dir, load_params, run_upload, upload_missions
+    from missionkit.link.upload import load_mission_dir, load_params, run_upload, select_robots, upload_missions
 
     if args.timeout <= 0 or not math.isfinite(args.timeout):
         raise InputError(f"--timeout: must be a positive number of seconds, got {args.timeout}")
     if args.part < 1:
         raise InputError(f"--part: parts are numbered from 1, got {args.part}")
     params = load_params(args.params) if args.params else {}
+    robots = [n.strip() for n in args.robots.split(",") if n.strip()] if args.robots is not None else None
+    if robots is not None and not robots:
+        raise InputError("--robots: give robot names separated by commas, e.g. --robots r2,r5")
     options = dict(timeout=args.timeout, any_vehicle=args.any_vehicle, force=args.force, params=params,
                    sitl=args.sitl, progress=not args.json and sys.stdout.isatty())
     if args.missions is not None:
         if args.max_items is not None or args.crs or args.headland is not None:
             raise InputError("--missions: uploads exported files as they are; --max-items, --crs and --headland "
                              "apply only with --field")
-        fleet = load_fleet(args.fleet)
+        fleet = select_robots(load_fleet(args.fleet), robots)
         results = upload_missions(fleet, load_mission_dir(fleet, args.missions, args.part), **options)
     else:
-        results = run_upload(_plan_from_args(args), part=args.part, max_items=args.max_items, **options)
+        results = run_upload(_plan_from_args(args), part=args.part, max_items=args.max_items, robots=robots, **options)
     print_results(results, as_json=args.json)
     return 0 if all(r.result == "verified" for r in results) else EXIT_FAILED
 
@@ -218,6 +221,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--fleet", required=True, help="fleet file (path, or a shipped name such as paper-n8)")
     s.add_argument("--timeout", type=float, default=10.0, help="seconds to wait for each vehicle's HEARTBEAT (default 10)")
     s.add_argument("--part", type=int, default=1, help="which part of split missions to upload (default 1)")
+    s.add_argument("--robots", metavar="NAMES", help="upload to these robots only, e.g. r2,r5 (a retry); "
+                                                     "the plan is still made for the whole fleet")
     s.add_argument("--max-items", type=int, metavar="N", help="mission items per upload (overrides plan.max_mission_items)")
     s.add_argument("--params", metavar="FILE", help="ArduPilot .parm file to set on every robot before uploading")
     s.add_argument("--any-vehicle", action="store_true", help="accept vehicles that are not ground rovers")

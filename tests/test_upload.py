@@ -408,3 +408,30 @@ def test_upload_cli_refuses_a_bad_missions_directory(capsys, tmp_path, setup, ar
     code = main(["upload", "--fleet", str(fleet), *[a.format(d=out) for a in args]])
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 2 and len(err) == 1 and message in err[0], err
+
+
+def test_upload_cli_robots_uploads_a_subset_of_the_same_plan(capsys, tmp_path):
+    """--robots r2 (a retry) sends r2 exactly the mission a full upload sends it."""
+    from missionkit.cli import main
+
+    fleet = _cli_fleet(tmp_path)
+    assert main(["upload", "--field", "F5", "--fleet", str(fleet), "--sitl", "--json"]) == 0
+    full = {r["robot"]: r for r in json.loads(capsys.readouterr().out)}
+    assert main(["upload", "--field", "F5", "--fleet", str(fleet), "--sitl", "--json", "--robots", "r2"]) == 0
+    [only] = json.loads(capsys.readouterr().out)
+    assert (only["robot"], only["result"], only["items"]) == ("r2", "verified", full["r2"]["items"])
+    assert full["r1"]["items"] != full["r2"]["items"]  # robots' missions differ: the subset is not r1's
+
+
+@pytest.mark.parametrize("value, message", [
+    ("r22", "has no robot 'r22' (did you mean r2?); it has r1, r2, r3"),
+    ("r2,tractor", "has no robot 'tractor'; it has r1, r2, r3"),
+    (" , ", "give robot names separated by commas"),
+])
+def test_upload_cli_refuses_unknown_robots(capsys, tmp_path, value, message):
+    from missionkit.cli import main
+
+    fleet = _cli_fleet(tmp_path)
+    code = main(["upload", "--field", "F5", "--fleet", str(fleet), "--robots", value])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and message in err[0], err

@@ -2,6 +2,7 @@
 against mock autopilots started on the robots' own connections."""
 from __future__ import annotations
 
+import difflib
 import math
 import re
 import time
@@ -62,6 +63,20 @@ def mission_items(plan: FleetPlan, part: int, max_items: int | None) -> dict[str
             raise InputError(f"--part {part}: {rm.robot}'s mission has only {len(rm.missions)} part(s)")
         out[rm.robot] = list(rm.missions[part - 1].items)
     return out
+
+
+def select_robots(fleet: Fleet, names: list[str] | None) -> Fleet:
+    """The fleet narrowed to the robots named (in fleet order), e.g. to retry the ones that failed;
+    all of them when `names` is None. An unknown name is bad input."""
+    if names is None:
+        return fleet
+    known = [r.name for r in fleet.robots]
+    for name in names:
+        if name not in known:
+            close = difflib.get_close_matches(name, known, n=1)
+            hint = f" (did you mean {close[0]}?)" if close else ""
+            raise InputError(f"--robots: {fleet.source} has no robot {name!r}{hint}; it has {', '.join(known)}")
+    return fleet.with_robots(r for r in fleet.robots if r.name in set(names))
 
 
 def load_mission_dir(fleet: Fleet, directory: str | Path, part: int = 1) -> dict[str, list[MissionItem]]:
@@ -127,10 +142,14 @@ def mocks_for(fleet: Fleet, **options) -> Iterator[list]:
             hub.stop()
 
 
-def run_upload(plan: FleetPlan, part: int = 1, max_items: int | None = None, **options) -> list[RobotResult]:
-    """Build every robot's mission and upload part `part` to all robots at once, proving each by
-    read-back (options as for `upload_missions`)."""
-    return upload_missions(plan.fleet, mission_items(plan, part, max_items), **options)
+def run_upload(plan: FleetPlan, part: int = 1, max_items: int | None = None, robots: list[str] | None = None,
+               **options) -> list[RobotResult]:
+    """Build every robot's mission (planned for the whole fleet) and upload part `part` to the
+    robots named (all by default) at once, proving each by read-back (options as for
+    `upload_missions`)."""
+    fleet = select_robots(plan.fleet, robots)
+    missions = mission_items(plan, part, max_items)
+    return upload_missions(fleet, {r.name: missions[r.name] for r in fleet.robots}, **options)
 
 
 def upload_missions(fleet: Fleet, missions: dict[str, list[MissionItem]], timeout: float = 10.0,
