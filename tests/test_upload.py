@@ -435,3 +435,21 @@ def test_upload_cli_refuses_unknown_robots(capsys, tmp_path, value, message):
     code = main(["upload", "--field", "F5", "--fleet", str(fleet), "--robots", value])
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 2 and len(err) == 1 and message in err[0], err
+
+
+def test_upload_over_a_serial_device():
+    """A robot on `/dev/...,57600` (a pty relayed to the mock): pymavlink's serial path, pyserial."""
+    from sitl.serial_link import SerialLink
+
+    mock = MockRover("tcp:127.0.0.1:0", init_seconds=0.1).start()
+    try:
+        with SerialLink("127.0.0.1", mock.port) as link:
+            fleet = fleet_for([mock])
+            fleet = fleet.with_robots([Robot("r1", 1, f"{link.device},57600")])
+            mission = items(60)
+            [res] = upload_fleet(fleet, {"r1": mission}, timeout=5)
+        held = stored(mock)
+    finally:
+        mock.stop()
+    assert res.result == "verified", res.error
+    assert held[1:] == sent(mission)[1:]
