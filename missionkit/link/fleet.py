@@ -71,6 +71,7 @@ class RobotJob:
         self.component = 1
         self.capacity: int | None = None
         self.autopilot: int | None = None
+        self.upload_note: str | None = None
         self._heartbeat_asked = -math.inf
         self._param_queue = list(self.params)
         self._param_sent = 0.0
@@ -167,7 +168,7 @@ class RobotJob:
 
     def _advance(self, now: float) -> list:
         m = self.machine
-        self._report(m.progress if self.phase == "upload" else m.progress, len(self.items))
+        self._report(m.progress, len(self.items))
         if not m.done:
             return []
         if self.phase == "upload":
@@ -181,7 +182,7 @@ class RobotJob:
             self.machine = Download(self.robot.sysid, self.component, gcs_system=GCS_SYSTEM, window=self._read_window())
             return self.machine.start(now)
         if not m.outcome.ok:
-            note = f" (upload: {self.upload_note})" if getattr(self, "upload_note", None) else ""
+            note = f" (upload: {self.upload_note})" if self.upload_note else ""
             return self._fail(now, f"{self._where()}: read-back failed: {m.outcome.message}{note}")
         diff = compare(self.items, m.outcome.items)
         if diff is not None:
