@@ -18,18 +18,21 @@ from sitl.transport import Hub, Peer
 from sitl.wire import Message, Packer, mavlink2 as m, text
 
 COMPID = 1
+LOOP_HZ = 400.0
 DEFAULT_HOME = (46.3368, 3.4304, 250.0)
 _LOG_MAX = 100_000
 
 
 class Received(NamedTuple):
-    """A message the vehicle got (after incoming faults), whoever it was addressed to."""
+    """A message the vehicle got (after incoming faults), whoever it was addressed to, and the
+    scheduler loop that handled it (counted from 1; 0 without a loop rate)."""
 
     time: float
     type: str
     sysid: int
     compid: int
     seq: int
+    loop: int = 0
 
 
 class Sent(NamedTuple):
@@ -54,6 +57,10 @@ class MockRover:
 
     Timers default to ArduPilot's values; faults are seeded and per direction. Thread-safe views
     (`mission_items`, `params`, `uploads_started`, `received`, `sent`) are for tests.
+
+    Incoming messages are handled once per scheduler loop, `loop_hz` times a second (Rover runs
+    GCS::update_receive at 400 Hz): what arrives between two loops waits for the next one, so a
+    lockstep upload moves one item per loop, as on ArduPilot. `loop_hz=0` handles each at once.
     """
 
     def __init__(
@@ -87,9 +94,12 @@ class MockRover:
         hub: Hub | None = None,
         signing_key: bytes | None = None,
         mav_type: int = 10,
+        loop_hz: float = LOOP_HZ,
     ) -> None:
         if not 1 <= sysid <= 255:
             raise ValueError(f"sysid must be 1..255, got {sysid}")
+        if not (loop_hz >= 0 and math.isfinite(loop_hz)):
+            raise ValueError(f"loop_hz must be a finite rate >= 0, got {loop_hz}")
         if initial_mode not in vs.SETTABLE_MODES:
             raise ValueError(f"initial_mode {initial_mode} is not a Rover mode number")
         self._lock = threading.RLock()
@@ -124,6 +134,10 @@ class MockRover:
         self._rebooted_on_items = False
         self._next_telemetry = self._now
         self._started = False
+        self._loop_period = 1.0 / loop_hz if loop_hz else 0.0
+        self._epoch = self._now
+        self._input_since: float | None = None
+        self._loops = 0
 
     # --- lifecycle --------------------------------------------------------------------------------
 
@@ -161,6 +175,11 @@ class MockRover:
     def sysid(self) -> int:
         """The MAVLink system id in use (a new MAV_SYSID takes effect at reboot)."""
         return self._sysid
+
+    @property
+    def loop_hz(self) -> float:
+        """Scheduler loops a second that handle received messages (0: each at once)."""
+        return 1.0 / self._loop_period if self._loop_period else 0.0
 
     @property
     def port(self) -> int:
@@ -242,7 +261,11 @@ class MockRover:
             self._now = now
             link = self._link(peer)
             link.inp.push(msg, now)
-            self._drain_incoming(peer, link, now)
+            if self._loop_period:
+                if self._input_since is None:
+                    self._input_since = now
+            else:
+                self._drain_incoming(peer, link, now)
 
     def tick(self, now: float) -> None:
         """Timers: reboot, end of INITIALISING, delayed messages, mission timeouts, telemetry."""
@@ -259,8 +282,11 @@ class MockRover:
                 self._boot(now)
             if self._mode == vs.INITIALISING and now >= self._init_until:
                 self._finish_init()
-            for peer, link in list(self._links.items()):
-                self._drain_incoming(peer, link, now)
+            if now >= self._input_wake():
+                self._input_since = None
+                self._loops += 1 if self._loop_period else 0
+                for peer, link in list(self._links.items()):
+                    self._drain_incoming(peer, link, now)
             self._mission.tick(now)
             if now >= self._next_telemetry:
                 self._next_telemetry = max(self._next_telemetry + self.telemetry_period, now)
@@ -282,12 +308,27 @@ class MockRover:
                     times.append(t)
             if self._mode == vs.INITIALISING:
                 times.append(self._init_until)
+            times.append(self._input_wake())
             for link in self._links.values():
-                for line in (link.inp, link.out):
-                    t = line.next_due()
-                    if t is not None:
-                        times.append(t)
+                t = link.out.next_due()
+                if t is not None:
+                    times.append(t)
             return min(times)
+
+    def _input_wake(self) -> float:
+        """When the next received message is handled: at once without a loop rate, else at the
+        first scheduler loop after it arrived (or after its added latency ends)."""
+        due = [] if self._input_since is None else [self._input_since]
+        for link in self._links.values():
+            t = link.inp.next_due()
+            if t is not None and (t > 0.0 or not self._loop_period):
+                due.append(t)
+        if not due:
+            return math.inf
+        first = min(due)
+        if not self._loop_period:
+            return first
+        return self._epoch + math.ceil((first - self._epoch) / self._loop_period) * self._loop_period
 
     # --- MissionHost ------------------------------------------------------------------------------
 
@@ -348,7 +389,7 @@ class MockRover:
             if self._silent_until is not None:
                 return
             self._received.append(Received(now, msg.get_type(), msg.get_srcSystem(),
-                                           msg.get_srcComponent(), msg.get_seq()))
+                                           msg.get_srcComponent(), msg.get_seq(), self._loops))
             if self._addressed_to_me(msg):
                 self._handle(peer, msg, now)
 

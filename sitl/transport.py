@@ -65,7 +65,7 @@ class Hub:
             self.port = self._sock.getsockname()[1]
         if self.kind == "tcp":
             self._sock.listen(8)
-        self._sel = selectors.DefaultSelector()
+        self._sel = selectors.SelectSelector()  # select() waits to the microsecond; epoll rounds up to 1 ms
         self._sel.register(self._sock, selectors.EVENT_READ, None)
         self._peers: dict[Any, Peer] = {}
         self._ordinals = itertools.count()

@@ -147,6 +147,7 @@ def test_default_timers_are_ardupilots():
         config = mock._mission.config
         assert (config.item_resend_s, config.upload_timeout_s, config.capacity) == (1.0, 8.0, 1312)
         assert (mock.init_seconds, mock.telemetry_period, mock.home_position[:2]) == (0.5, 1.0, HOME[:2])
+        assert mock.loop_hz == 400.0  # Rover's GCS::update_receive rate
     finally:
         mock.stop()
 
@@ -191,6 +192,44 @@ def test_upload_20_items(rover, gcs, request_int, expected):
     assert kinds == [expected] * 20
     assert len(mock.mission_items) == 20 and mock.uploads_started == 1
     assert not mock.receiving
+
+
+def items_per_loop(mock: MockRover) -> list[int]:
+    loops: dict[int, int] = {}
+    for r in mock.received:
+        if r.type == "MISSION_ITEM_INT":
+            loops[r.loop] = loops.get(r.loop, 0) + 1
+    return [loops[k] for k in sorted(loops)]
+
+
+def test_an_item_waits_for_the_next_scheduler_loop(rover, gcs):
+    """One upload item per loop when the ground station waits for each request, as on ArduPilot."""
+    mock = rover(loop_hz=20)
+    conn = gcs(mock)
+    ready(mock)
+    t = time.monotonic()
+    ack, _ = upload(conn, waypoints(12))
+    took = time.monotonic() - t
+    assert ack is not None and ack.type == m.MAV_MISSION_ACCEPTED
+    assert items_per_loop(mock) == [1] * 12
+    assert took >= 11 / 20  # eleven loops at least between the first item and the last
+
+
+def test_items_sent_ahead_are_stored_in_one_loop(rover, gcs):
+    """ArduPilot takes any item whose seq it expects next, requested or not: twelve items that
+    arrive together are all handled, in order, by one loop."""
+    mock = rover(loop_hz=20)
+    conn = gcs(mock)
+    ready(mock)
+    items = waypoints(12)
+    conn.mav.mission_count_send(1, 1, len(items), 0)
+    assert recv(conn, "MISSION_REQUEST", cond=lambda msg: msg.seq == 0) is not None
+    for item in items:
+        send_item(conn, item)
+    ack = recv(conn, "MISSION_ACK")
+    assert ack is not None and ack.type == m.MAV_MISSION_ACCEPTED
+    assert items_per_loop(mock) == [12]
+    assert [i.seq for i in mock.mission_items] == list(range(12))
 
 
 def test_rerequest_after_resend_interval(rover, gcs):
