@@ -54,14 +54,14 @@ class Mocks:
     """One `missionkit sitl` process per robot (as each real vehicle runs its own autopilot),
     serving n robots on free TCP ports."""
 
-    def __init__(self, n: int, workdir: Path, latency_s: float = 0.0):
+    def __init__(self, n: int, workdir: Path, latency_s: float = 0.0, loop_hz: float = 400.0):
         base = yaml.safe_load((ROOT / "missions/fleets/paper-n8.yaml").read_text())
         robots = [{"name": f"r{i}", "sysid": i, "connection": f"tcp:127.0.0.1:{free_port()}"} for i in range(1, n + 1)]
         self.procs = []
         for r in robots:
             one = workdir / f"mock-{n}-{r['name']}.yaml"
             one.write_text(yaml.safe_dump({**base, "robots": [r]}))
-            extra = ["--latency", str(latency_s)] if latency_s else []
+            extra = ["--loop-hz", str(loop_hz)] + (["--latency", str(latency_s)] if latency_s else [])
             self.procs.append(subprocess.Popen([sys.executable, "-m", "missionkit.cli", "sitl", "--fleet", str(one), *extra],
                                                stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True))
         for proc in self.procs:

@@ -153,12 +153,14 @@ def cmd_upload(args: argparse.Namespace) -> int:
         raise InputError(f"--timeout: must be a positive number of seconds, got {args.timeout}")
     if args.part < 1:
         raise InputError(f"--part: parts are numbered from 1, got {args.part}")
+    if args.window < 1:
+        raise InputError(f"--window: at least 1 (one item at a time), got {args.window}")
     params = load_params(args.params) if args.params else {}
     robots = [n.strip() for n in args.robots.split(",") if n.strip()] if args.robots is not None else None
     if robots is not None and not robots:
         raise InputError("--robots: give robot names separated by commas, e.g. --robots r2,r5")
     options = dict(timeout=args.timeout, any_vehicle=args.any_vehicle, force=args.force, params=params,
-                   sitl=args.sitl, progress=not args.json and sys.stdout.isatty())
+                   sitl=args.sitl, progress=not args.json and sys.stdout.isatty(), window=args.window)
     if args.missions is not None:
         if args.max_items is not None or args.crs or args.headland is not None:
             raise InputError("--missions: uploads exported files as they are; --max-items, --crs and --headland "
@@ -176,7 +178,8 @@ def cmd_sitl(args: argparse.Namespace) -> int:
 
     fleet = load_fleet(args.fleet)
     serve_mocks(fleet, loss=args.loss, duplicate=args.duplicate, reorder=args.reorder, latency=args.latency,
-                seed=args.seed, request_int=args.request_int, capacity=args.capacity)
+                seed=args.seed, request_int=args.request_int, capacity=args.capacity,
+                loop_hz=args.loop_hz)
     return 0
 
 
@@ -225,6 +228,8 @@ def build_parser() -> argparse.ArgumentParser:
                                                      "the plan is still made for the whole fleet")
     s.add_argument("--max-items", type=int, metavar="N", help="mission items per upload (overrides plan.max_mission_items)")
     s.add_argument("--params", metavar="FILE", help="ArduPilot .parm file to set on every robot before uploading")
+    s.add_argument("--window", type=int, default=4, metavar="N", help="items (upload) and requests (read-back) in "
+                   "flight to an ArduPilot vehicle (default 4; 1: one at a time; other autopilots always get 1)")
     s.add_argument("--any-vehicle", action="store_true", help="accept vehicles that are not ground rovers")
     s.add_argument("--force", action="store_true", help="upload even to a vehicle armed in AUTO")
     s.add_argument("--sitl", action="store_true", help="start a mock ArduPilot Rover on each robot's connection first")
@@ -242,6 +247,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--seed", type=int, default=0, help="seed of the fault injection")
     s.add_argument("--request-int", action="store_true", help="request items with MISSION_REQUEST_INT, not the legacy MISSION_REQUEST")
     s.add_argument("--capacity", type=int, default=1312, help="mission items the mock holds (default 1312, SITL's)")
+    s.add_argument("--loop-hz", type=float, default=400.0, help="scheduler loops a second that handle received "
+                   "messages (default 400, Rover's GCS rate; 0: each message at once)")
     s.set_defaults(func=cmd_sitl)
 
     s = sub.add_parser("show", help="summarise a .waypoints or .plan mission file")

@@ -91,6 +91,8 @@ def test_plan_writes_summary_and_geojson(capsys, tmp_path):
         (["plan", "--field", "F1", "--fleet", "paper-n4", "--out", "OUT", "--headland", "-3"], "--headland"),
         (["plan", "--field", "F1", "--fleet", "paper-n4", "--out", "OUT", "--headland", "500"], "headlands of 500.00 m"),
         (["constraints", "--fleet", "paper-n4", "--table", "0"], "--table"),
+        (["upload", "--field", "F1", "--fleet", "paper-n4", "--window", "0"], "--window"),
+        (["sitl", "--fleet", "paper-n4", "--loop-hz", "-400"], "--loop-hz"),
     ],
 )
 def test_bad_input_is_one_line_and_exit_2(capsys, tmp_path, argv, needle):

@@ -125,3 +125,71 @@ def test_upload_answers_each_request_once_and_repeats_on_a_second_request():
     assert not u.done                             # ArduPilot goes on after INVALID_SEQUENCE
     u.feed(from_vehicle(mav.MAVLink_mission_ack_message(255, 190, mav.MAV_MISSION_ACCEPTED, 0)), 0.06)
     assert u.outcome.ok
+
+
+def request(seq: int):
+    return from_vehicle(mav.MAVLink_mission_request_message(255, 190, seq, 0))
+
+
+def ack(result: int):
+    return from_vehicle(mav.MAVLink_mission_ack_message(255, 190, result, 0))
+
+
+def seqs(msgs) -> list[int]:
+    assert all(m.get_type() == "MISSION_ITEM_INT" for m in msgs)
+    return [m.seq for m in msgs]
+
+
+def test_windowed_upload_keeps_window_items_ahead_of_the_highest_request():
+    u = Upload([stored_item(i) for i in range(10)], VEHICLE, window=4)
+    u.start(0.0)
+    assert seqs(u.feed(request(0), 0.01)) == [0, 1, 2, 3]
+    assert seqs(u.feed(request(1), 0.02)) == [4]           # one new item per request
+    assert seqs(u.feed(request(3), 0.03)) == [5, 6]        # request 2 lost: the window still follows
+    assert u.feed(request(2), 0.031) == []                 # late, and long since sent
+    for seq, new in ((4, [7]), (5, [8]), (6, [9]), (7, []), (8, []), (9, [])):
+        assert seqs(u.feed(request(seq), 0.04)) == new     # never past the last item
+    assert u.feed(ack(mav.MAV_MISSION_ACCEPTED), 0.05) == [] and u.outcome.ok
+
+
+def test_windowed_upload_halves_and_resends_from_the_highest_request_when_stuck():
+    u = Upload([stored_item(i) for i in range(20)], VEHICLE, window=4)
+    u.start(0.0)
+    u.feed(request(0), 0.0)
+    u.feed(request(1), 0.01)                               # sent 0..4; item 2 is lost
+    u.feed(ack(mav.MAV_MISSION_INVALID_SEQUENCE), 0.011)   # ArduPilot refuses 3 and 4, and waits
+    assert not u.done
+    assert seqs(u.tick(0.2)) == [1, 2]                     # timeout: window 2, from the highest request
+    assert u.window == 2
+    assert seqs(u.feed(request(2), 0.21)) == [3]           # fresh requests are answered past what was sent
+    assert seqs(u.feed(request(2), 0.22)) == [2]           # asked twice: item lost again, window 1
+    assert u.window == 1
+    assert seqs(u.feed(request(3), 0.23)) == [3, 4]        # each run of `window` requests widens it by one
+    assert u.window == 2
+    assert seqs(u.feed(request(4), 0.24)) == [5]
+    assert seqs(u.feed(request(5), 0.25)) == [6, 7]
+    assert u.window == 3
+
+
+def test_lockstep_upload_answers_a_request_for_an_item_already_sent_ahead():
+    u = Upload([stored_item(i) for i in range(5)], VEHICLE)
+    u.start(0.0)
+    u.feed(request(0), 0.0)
+    assert seqs(u.tick(0.3)) == [0, 1]                     # timeout: the item and the one after it
+    assert seqs(u.feed(request(1), 0.31)) == [1]           # as the spec says: the item asked for
+
+
+def test_an_accepted_ack_before_every_item_was_sent_is_not_success():
+    u = Upload([stored_item(i) for i in range(6)], VEHICLE, window=2)
+    u.start(0.0)
+    u.feed(request(0), 0.0)
+    assert u.feed(ack(mav.MAV_MISSION_ACCEPTED), 0.01) == [] and not u.done   # a stale ACK
+    for seq in range(1, 6):
+        u.feed(request(seq), 0.02)
+    u.feed(ack(mav.MAV_MISSION_ACCEPTED), 0.03)
+    assert u.outcome.ok
+
+
+def test_upload_window_must_be_positive():
+    with pytest.raises(ValueError, match="window"):
+        Upload([stored_item(0)], VEHICLE, window=0)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import time
+from collections import Counter
 
 import pytest
 
@@ -453,3 +454,24 @@ def test_upload_over_a_serial_device():
         mock.stop()
     assert res.result == "verified", res.error
     assert held[1:] == sent(mission)[1:]
+
+
+def items_per_loop(mock: MockRover) -> Counter:
+    """How many MISSION_ITEM_INTs each scheduler loop of the mock handled."""
+    return Counter(r.loop for r in mock.received if r.type == "MISSION_ITEM_INT")
+
+
+def test_a_windowed_upload_moves_up_to_window_items_per_loop():
+    """ArduPilot stores any item it expects next, requested or not: with 4 items in flight the
+    mock's loops handle several items each (one at a time would need a loop per item), and the
+    mission arrives exactly."""
+    mock = MockRover(init_seconds=0.1, loop_hz=50).start()
+    try:
+        mission = items(60)
+        [res] = upload_fleet(fleet_for([mock]), {"r1": mission}, timeout=3, window=4)
+        per = items_per_loop(mock)
+    finally:
+        mock.stop()
+    assert res.result == "verified", res.error
+    assert max(per.values()) >= 3 and len(per) <= 40
+    assert stored(mock)[1:] == sent(mission)[1:]

@@ -28,7 +28,7 @@ PARAM_RETRY_S = 0.5
 PARAM_RETRIES = 4
 NO_SPACE_GRACE_S = 0.3
 HEARTBEAT_REQUEST_S = 0.5
-ARDUPILOT_READ_WINDOW = 4
+ARDUPILOT_WINDOW = 4
 
 Progress = Callable[[str, str, int, int], None]
 
@@ -54,8 +54,12 @@ class RobotJob:
     INITIALISING, set parameters, upload, download and compare. Fed messages from its sysid."""
 
     def __init__(self, robot: Robot, items: list[MissionItem], params: dict[str, float], timeout: float,
-                 any_vehicle: bool, force: bool, progress: Progress | None, now: float):
+                 any_vehicle: bool, force: bool, progress: Progress | None, now: float,
+                 window: int = ARDUPILOT_WINDOW):
+        if window < 1:
+            raise ValueError(f"window must be >= 1, got {window}")
         self.robot = robot
+        self.window = window
         self.items = items
         self.params = dict(params)
         self.timeout = timeout
@@ -162,7 +166,8 @@ class RobotJob:
 
     def _start_upload(self, now: float) -> list:
         self.phase = "upload"
-        self.machine = Upload(self.items, self.robot.sysid, self.component, gcs_system=GCS_SYSTEM)
+        self.machine = Upload(self.items, self.robot.sysid, self.component, gcs_system=GCS_SYSTEM,
+                              window=self._window())
         self._report(0, len(self.items))
         return self.machine.start(now)
 
@@ -179,7 +184,7 @@ class RobotJob:
                 return self._fail(now, f"{self._where()}: upload refused: {m.outcome.message}")
             self.upload_note = None if m.outcome.ok else m.outcome.message
             self.phase = "verify"
-            self.machine = Download(self.robot.sysid, self.component, gcs_system=GCS_SYSTEM, window=self._read_window())
+            self.machine = Download(self.robot.sysid, self.component, gcs_system=GCS_SYSTEM, window=self._window())
             return self.machine.start(now)
         if not m.outcome.ok:
             note = f" (upload: {self.upload_note})" if self.upload_note else ""
@@ -191,10 +196,11 @@ class RobotJob:
         self._report(len(self.items), len(self.items))
         return []
 
-    def _read_window(self) -> int:
-        """Requests in flight during the read-back: several for ArduPilot, which answers each
-        MISSION_REQUEST_INT on its own; one at a time (as the spec says) for anything else."""
-        return ARDUPILOT_READ_WINDOW if self.autopilot == mav.MAV_AUTOPILOT_ARDUPILOTMEGA else 1
+    def _window(self) -> int:
+        """Items (upload) and requests (read-back) in flight: several for ArduPilot, which stores any
+        item it expects next and answers each MISSION_REQUEST_INT on its own, handling all that
+        reached it in one scheduler loop; one at a time, as the spec says, for anything else."""
+        return self.window if self.autopilot == mav.MAV_AUTOPILOT_ARDUPILOTMEGA else 1
 
     def _ask_heartbeat(self, now: float) -> list:
         """MAV_CMD_REQUEST_MESSAGE(HEARTBEAT) every HEARTBEAT_REQUEST_S while waiting for the vehicle
@@ -350,12 +356,15 @@ def run_links(links: list[Link], stop_at: float) -> None:
 
 def upload_fleet(fleet: Fleet, missions: dict[str, list[MissionItem]], timeout: float = 10.0,
                  any_vehicle: bool = False, force: bool = False, params: dict[str, float] | None = None,
-                 progress: Progress | None = None, limit_s: float = 600.0) -> list[RobotResult]:
+                 progress: Progress | None = None, limit_s: float = 600.0,
+                 window: int = ARDUPILOT_WINDOW) -> list[RobotResult]:
     """Upload every robot's mission concurrently and prove each by reading it back. One robot
-    failing never stops the others; results come in the fleet's order."""
+    failing never stops the others; results come in the fleet's order. `window`: items and
+    requests in flight to an ArduPilot vehicle (1: one at a time)."""
     key = signing_key(fleet)
     now = time.monotonic()
-    jobs = [RobotJob(r, missions[r.name], params or {}, timeout, any_vehicle, force, progress, now) for r in fleet.robots]
+    jobs = [RobotJob(r, missions[r.name], params or {}, timeout, any_vehicle, force, progress, now, window)
+            for r in fleet.robots]
     by_conn: dict[str, list[RobotJob]] = {}
     for j in jobs:
         by_conn.setdefault(j.robot.connection, []).append(j)

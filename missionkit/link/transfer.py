@@ -147,15 +147,28 @@ class _Machine:
 
 class Upload(_Machine):
     """MISSION_COUNT → answer every MISSION_REQUEST and MISSION_REQUEST_INT with MISSION_ITEM_INT
-    (again when requested twice) → MISSION_ACK. INVALID_SEQUENCE is not an error (ArduPilot goes on)."""
+    (again when requested twice) → MISSION_ACK. INVALID_SEQUENCE is not an error (ArduPilot goes on).
+
+    With `window` > 1 the items after the one requested are sent too, up to `window` ahead of the
+    highest request: ArduPilot stores any item whose seq it expects next, requested or not, and
+    handles every item that reached it in one scheduler loop, so the upload moves `window` items per
+    loop instead of one. A repeated request or a timeout halves the window and resends from the
+    highest request (the items after those it was waiting for were refused, so they go again);
+    each `window` requests in a row widen it again by one. With `window` 1 every
+    request is answered with exactly the item asked for, as the protocol specifies."""
 
     def __init__(self, items: list[MissionItem], target_system: int, target_component: int = 1,
-                 mission_type: int = 0, retries: int = RETRIES, gcs_system: int = 255):
+                 mission_type: int = 0, retries: int = RETRIES, gcs_system: int = 255, window: int = 1):
         super().__init__(target_system, target_component, mission_type, retries)
+        if window < 1:
+            raise ValueError(f"window must be >= 1, got {window}")
         self.items = list(items)
         self.gcs_system = gcs_system
         self.requested: set[int] = set()
+        self.max_window = self.window = window
+        self._streak = 0
         self._top = -1
+        self._sent = -1
 
     def start(self, now: float) -> list:
         msg = mav.MAVLink_mission_count_message(self.target_system, self.target_component, len(self.items), self.mission_type)
@@ -166,24 +179,12 @@ class Upload(_Machine):
             return []
         kind = msg.get_type()
         if kind in ("MISSION_REQUEST", "MISSION_REQUEST_INT"):
-            seq = msg.seq
-            if not 0 <= seq < len(self.items):
-                return []
-            if seq in self.requested and seq < self._top:
-                return []
-            self._sample(now)
-            self.requested.add(seq)
-            self._top = max(self._top, seq)
-            self.progress = max(self.progress, seq)
-            last = seq == len(self.items) - 1
-            return self._send(self._item(seq), now, HANDSHAKE_TIMEOUT_S / 3 if last else self._item_timeout(),
-                              retries=RETRIES if last else self._patience())
+            return self._on_request(msg.seq, now)
         if kind == "MISSION_ACK":
             if msg.type == mav.MAV_MISSION_INVALID_SEQUENCE:
                 return []
-            complete = len(self.requested) == len(self.items)
             if msg.type == mav.MAV_MISSION_ACCEPTED:
-                if not complete:
+                if self._sent < len(self.items) - 1:
                     return []
                 self.progress = len(self.items)
                 return self._finish(True, msg.type, "accepted")
@@ -194,20 +195,50 @@ class Upload(_Machine):
             return self._finish(False, msg.type, result_message(msg.type, len(self.items)))
         return []
 
+    def _on_request(self, seq: int, now: float) -> list:
+        n = len(self.items)
+        if not 0 <= seq < n or (seq in self.requested and seq < self._top):
+            return []
+        again = seq in self.requested
+        self._sample(now)
+        self.requested.add(seq)
+        self._top = max(self._top, seq)
+        self.progress = max(self.progress, seq)
+        if again:
+            self.window, self._streak = max(1, self.window // 2), 0
+            first = seq
+        else:
+            self._streak += 1
+            if self._streak >= self.window and self.window < self.max_window:
+                self.window, self._streak = self.window + 1, 0
+            first = seq if self.max_window == 1 else max(seq, self._sent + 1)
+        last = min(seq + self.window - 1, n - 1)
+        self._sent = last if again else max(self._sent, last)
+        final = seq == n - 1
+        self._sent_at, self._deadline = now, now + (HANDSHAKE_TIMEOUT_S / 3 if final else self._item_timeout())
+        self._timeout = self._deadline - now
+        self._tries, self._allowed = 0, RETRIES if final else self._patience()
+        return [self._item(s) for s in range(first, last + 1)]
+
     def _item(self, seq: int):
         return item_message(self.items[seq], self.target_system, self.target_component, self.mission_type)
 
-    def _ahead(self) -> list:
-        """The item after the highest requested: what the vehicle wants when its request was lost
-        (ArduPilot takes any item whose seq it expects, requested or not)."""
-        nxt = self._top + 1
-        return [self._item(nxt)] if self.requested and nxt < len(self.items) else []
-
     def tick(self, now: float) -> list:
-        """On a timeout in the item phase resend the last item requested and the one after it:
-        whichever of the two messages was lost, the vehicle gets the item it expects."""
-        out = super().tick(now)
-        return out + self._ahead() if out and self.requested else out
+        """On a timeout in the item phase halve the window and resend from the highest request, at
+        least that item and the one after it: whichever message was lost (our item or the vehicle's
+        next request), the vehicle gets the item it expects."""
+        if not self.requested:
+            return super().tick(now)
+        if self.done or now < self._deadline:
+            return []
+        self._tries += 1
+        if self._tries > self._allowed:
+            return self._finish(False, None, self._timeout_message())
+        self._deadline, self._sent_at = now + self._timeout, None
+        self.window, self._streak = max(1, self.window // 2), 0
+        last = min(self._top + max(self.window, 2) - 1, len(self.items) - 1)
+        self._sent = last  # what followed was refused while the vehicle waited: send it again
+        return [self._item(s) for s in range(self._top, last + 1)]
 
     def _timeout_message(self) -> str:
         if not self.requested:

@@ -12,7 +12,7 @@ from typing import TYPE_CHECKING, Iterator
 
 from missionkit.errors import InputError
 from missionkit.fleet import Fleet, parse_connection
-from missionkit.link.fleet import RobotResult, signing_key, upload_fleet
+from missionkit.link.fleet import ARDUPILOT_WINDOW, RobotResult, signing_key, upload_fleet
 from missionkit.link.report import progress_bars
 from missionkit.mission.formats import read_mission_file
 from missionkit.mission.item import MissionItem
@@ -154,15 +154,16 @@ def run_upload(plan: FleetPlan, part: int = 1, max_items: int | None = None, rob
 
 def upload_missions(fleet: Fleet, missions: dict[str, list[MissionItem]], timeout: float = 10.0,
                     any_vehicle: bool = False, force: bool = False, params: dict[str, float] | None = None,
-                    sitl: bool = False, progress: bool = False) -> list[RobotResult]:
+                    sitl: bool = False, progress: bool = False, window: int = ARDUPILOT_WINDOW) -> list[RobotResult]:
     """Upload each robot's mission to all robots at once, proving each by read-back; with `sitl`,
-    against mocks started on the robots' connections; `progress` draws one bar per robot."""
+    against mocks started on the robots' connections; `progress` draws one bar per robot;
+    `window` items in flight to ArduPilot vehicles (1: one at a time)."""
     robots = [r.name for r in fleet.robots]
 
     def go() -> list[RobotResult]:
         with progress_bars(robots, progress) as update:
             return upload_fleet(fleet, missions, timeout=timeout, any_vehicle=any_vehicle, force=force,
-                                params=params, progress=update)
+                                params=params, progress=update, window=window)
 
     if not sitl:
         return go()
@@ -171,16 +172,19 @@ def upload_missions(fleet: Fleet, missions: dict[str, list[MissionItem]], timeou
 
 
 def serve_mocks(fleet: Fleet, loss: float = 0.0, duplicate: float = 0.0, reorder: float = 0.0,
-                latency: float = 0.0, seed: int = 0, request_int: bool = False, capacity: int = 1312) -> None:
+                latency: float = 0.0, seed: int = 0, request_int: bool = False, capacity: int = 1312,
+                loop_hz: float = 400.0) -> None:
     """Run one mock per robot until interrupted (Ctrl-C)."""
     for name, p in (("--loss", loss), ("--duplicate", duplicate), ("--reorder", reorder)):
         if not 0 <= p <= 1:
             raise InputError(f"{name}: a probability in [0, 1], got {p}")
     if latency < 0 or capacity < 1:
         raise InputError("--latency must be >= 0 and --capacity >= 1")
+    if not 0 <= loop_hz < float("inf"):
+        raise InputError(f"--loop-hz: a rate >= 0 (0 handles each message at once), got {loop_hz}")
     options = dict(loss_in=loss, loss_out=loss, duplicate_in=duplicate, duplicate_out=duplicate, reorder_in=reorder,
                    reorder_out=reorder, latency_in_s=latency, latency_out_s=latency, seed=seed,
-                   request_int=request_int, capacity=capacity)
+                   request_int=request_int, capacity=capacity, loop_hz=loop_hz)
     with mocks_for(fleet, **options):
         for r in fleet.robots:
             print(f"{r.name}: mock ArduPilot Rover sysid {r.sysid} on {r.connection}", flush=True)
