@@ -1,12 +1,15 @@
 """Benchmark: upload + read-back of 1000-item missions to 1 and 8 mock ArduPilot Rovers on loopback
 (each in its own process, `missionkit sitl`), and the same file loaded by MAVProxy (`wp load`).
 
-Also prints the CPU-seconds each side spent, and the floor they set on this machine's cores: with
-every process on loopback, 8 mocks and the uploader share the cores, so 8 robots cannot take less
-than (their CPU-seconds) / cores. A second pass adds a link latency (`--latency-ms`, each way) so
-the link, not the shared CPU, is the bottleneck, as on real radios.
+Two vehicle models. First the mocks handle what they receive once per scheduler loop at 400 Hz,
+as Rover's GCS::update_receive does (the vehicle paces the transfer, as SITL and real rovers do).
+Then with `--loop-hz 0`, answering each message at once: the transfer is then bound by this
+machine's CPU, and the bench prints the CPU-seconds each side spent and the floor they set (8 mocks
+and the uploader share the cores, so 8 robots cannot take less than their CPU-seconds / cores).
+Also timed: missionkit with `window=1` (one item at a time, as MAVProxy does), and optionally
+(`--latency-ms`) a link latency each way.
 
-Run: python bench/upload.py [--items 1000] [--runs 3] [--latency-ms 2]
+Run: python bench/upload.py [--items 1000] [--runs 3] [--latency-ms 0]
 """
 from __future__ import annotations
 
@@ -25,7 +28,7 @@ from pathlib import Path
 import yaml
 
 from missionkit.fleet import load_fleet
-from missionkit.link.fleet import upload_fleet
+from missionkit.link.fleet import ARDUPILOT_WINDOW, upload_fleet
 from missionkit.mission.formats import waypoints_text
 from missionkit.mission.item import Mission, MissionItem
 
@@ -87,7 +90,7 @@ class Mocks:
             proc.wait(timeout=10)
 
 
-def time_missionkit(fleet, items: list[MissionItem]) -> tuple[float, float]:
+def time_missionkit(fleet, items: list[MissionItem], window: int = ARDUPILOT_WINDOW) -> tuple[float, float]:
     """Wall time of the whole job (heartbeat, upload, read-back) and of the upload phase alone
     (MISSION_COUNT to final ACK, the slowest robot's)."""
     marks: dict[tuple[str, str], float] = {}
@@ -96,7 +99,7 @@ def time_missionkit(fleet, items: list[MissionItem]) -> tuple[float, float]:
         marks.setdefault((robot, phase), time.perf_counter())
 
     t = time.perf_counter()
-    results = upload_fleet(fleet, {r.name: items for r in fleet.robots}, timeout=10, progress=progress)
+    results = upload_fleet(fleet, {r.name: items for r in fleet.robots}, timeout=10, progress=progress, window=window)
     elapsed = time.perf_counter() - t
     bad = [r for r in results if r.result != "verified"]
     if bad:
@@ -127,9 +130,10 @@ def time_mavproxy(connection: str, path: Path, workdir: Path) -> tuple[float, fl
     return elapsed, own
 
 
-def run_fleet(n: int, items: list[MissionItem], runs: int, work: Path, latency_s: float = 0.0) -> dict:
+def run_fleet(n: int, items: list[MissionItem], runs: int, work: Path, latency_s: float = 0.0,
+              loop_hz: float = 400.0) -> dict:
     """Median wall, upload phase and CPU-seconds (mocks, uploader) of `runs` jobs to n mocks."""
-    mocks = Mocks(n, work, latency_s)
+    mocks = Mocks(n, work, latency_s, loop_hz)
     rows = []
     try:
         for _ in range(runs):
@@ -153,56 +157,75 @@ def time_missionkit_cli(fleet_path: Path, missions: Path) -> float:
     return elapsed
 
 
+def fleet_section(items: list[MissionItem], runs: int, work: Path, loop_hz: float) -> dict:
+    """1 and 8 robots: print wall, upload phase, items/s, CPU-seconds and the cores' floor."""
+    cores = os.cpu_count() or 1
+    fig = {}
+    for n in (1, 8):
+        f = fig[n] = run_fleet(n, items, runs, work, loop_hz=loop_hz)
+        floor = max(f["own_cpu"], (f["mock_cpu"] + f["own_cpu"]) / cores)
+        print(f"missionkit  {n} robot(s) x {len(items)} items: {f['wall']:.2f} s in all (heartbeat, upload, "
+              f"read-back), upload phase {f['upload']:.2f} s, {n * len(items) / f['wall']:.0f} items/s verified; "
+              f"CPU {f['mock_cpu']:.2f} s in the mocks + {f['own_cpu']:.2f} s in missionkit, "
+              f"floor on {cores} cores {floor:.2f} s")
+    print(f"8 vs 1 robot: {fig[8]['wall'] / fig[1]['wall']:.2f}x (target <= 2x); one after another would take "
+          f"{8 * fig[1]['wall']:.2f} s, {8 * fig[1]['wall'] / fig[8]['wall']:.1f}x longer")
+    return fig
+
+
+def mavproxy_section(items: list[MissionItem], runs: int, work: Path, loop_hz: float) -> None:
+    """The same file loaded by MAVProxy and by missionkit (API and command) into one mock."""
+    missions = work / f"missions-{loop_hz:g}"
+    missions.mkdir()
+    wp = missions / "r1.waypoints"
+    wp.write_text(waypoints_text(Mission("r1", 1, 1, 1, tuple(items))))
+    mocks = Mocks(1, work, loop_hz=loop_hz)
+    try:
+        connection = mocks.fleet.robots[0].connection
+        mp = [time_mavproxy(connection, wp, work) for _ in range(runs)]
+        mk = [time_missionkit(mocks.fleet, items) for _ in range(runs)]
+        lock = [time_missionkit(mocks.fleet, items, window=1) for _ in range(runs)]
+        cli = [time_missionkit_cli(mocks.path, missions) for _ in range(runs)]
+    finally:
+        mocks.close()
+    wall = statistics.median(t for t, _ in mp)
+    mk_upload, mk_all = statistics.median(u for _, u in mk), statistics.median(t for t, _ in mk)
+    lock_upload = statistics.median(u for _, u in lock)
+    print(f"MAVProxy wp load, {len(items)} items: {wall:.2f} s from launch to ACK")
+    detected = [o for _, o in mp if o is not None]
+    if detected:
+        mp_upload = statistics.median(detected)
+        print(f"missionkit upload phase (MISSION_COUNT to ACK) {mk_upload:.2f} s / MAVProxy's own upload time "
+              f"{mp_upload:.2f} s = {mk_upload / mp_upload:.2f} (target <= 0.5)")
+        print(f"  one item at a time (window=1), as MAVProxy does: {lock_upload:.2f} s / {mp_upload:.2f} s = "
+              f"{lock_upload / mp_upload:.2f}")
+        print(f"missionkit whole job (heartbeat, upload, read-back) {mk_all:.2f} s / MAVProxy's own upload time "
+              f"{mp_upload:.2f} s = {mk_all / mp_upload:.2f}")
+    print(f"missionkit whole job with read-back {mk_all:.2f} s / MAVProxy launch to ACK {wall:.2f} s = {mk_all / wall:.2f}")
+    mk_cli = statistics.median(cli)
+    print(f"as commands: `missionkit upload --missions` launch to exit (upload and read-back) {mk_cli:.2f} s / "
+          f"MAVProxy launch to ACK (upload only) {wall:.2f} s = {mk_cli / wall:.2f} (target <= 0.5)")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--items", type=int, default=1000)
     ap.add_argument("--runs", type=int, default=3)
-    ap.add_argument("--latency-ms", type=float, default=2.0, help="added latency each way in the second pass (0: skip)")
+    ap.add_argument("--latency-ms", type=float, default=0.0, help="also time a pass with this latency each way (0: skip)")
     args = ap.parse_args()
     items = mission(args.items)
-    cores = os.cpu_count() or 1
     with tempfile.TemporaryDirectory() as tmp:
         work = Path(tmp)
-        fig = {}
-        for n in (1, 8):
-            f = fig[n] = run_fleet(n, items, args.runs, work)
-            floor = max(f["own_cpu"], (f["mock_cpu"] + f["own_cpu"]) / cores)
-            print(f"missionkit  {n} robot(s) x {args.items} items: {f['wall']:.2f} s in all (heartbeat, upload, "
-                  f"read-back), upload phase {f['upload']:.2f} s, {n * args.items / f['wall']:.0f} items/s verified; "
-                  f"CPU {f['mock_cpu']:.2f} s in the mocks + {f['own_cpu']:.2f} s in missionkit, "
-                  f"floor on {cores} cores {floor:.2f} s")
-        print(f"8 vs 1 robot: {fig[8]['wall'] / fig[1]['wall']:.2f}x (target <= 2x); one after another would take "
-              f"{8 * fig[1]['wall']:.2f} s, {8 * fig[1]['wall'] / fig[8]['wall']:.1f}x longer")
+        print("== mocks handling messages once per scheduler loop at 400 Hz, as ArduPilot Rover does ==")
+        fleet_section(items, args.runs, work, 400.0)
+        mavproxy_section(items, args.runs, work, 400.0)
         if args.latency_ms > 0:
             lat = {n: run_fleet(n, items, 1, work, args.latency_ms / 1000) for n in (1, 8)}
             print(f"with {args.latency_ms:g} ms added each way: 1 robot {lat[1]['wall']:.2f} s, 8 robots "
                   f"{lat[8]['wall']:.2f} s, 8 vs 1 robot: {lat[8]['wall'] / lat[1]['wall']:.2f}x")
-        (work / "missions").mkdir()
-        wp = work / "missions" / "r1.waypoints"
-        wp.write_text(waypoints_text(Mission("r1", 1, 1, 1, tuple(items))))
-        mocks = Mocks(1, work)
-        try:
-            connection = mocks.fleet.robots[0].connection
-            mp = [time_mavproxy(connection, wp, work) for _ in range(args.runs)]
-            mk = [time_missionkit(mocks.fleet, items) for _ in range(args.runs)]
-            cli = [time_missionkit_cli(mocks.path, wp.parent) for _ in range(args.runs)]
-        finally:
-            mocks.close()
-        wall = statistics.median(t for t, _ in mp)
-        mk_upload = statistics.median(u for _, u in mk)
-        mk_all = statistics.median(t for t, _ in mk)
-        print(f"MAVProxy wp load, {args.items} items: {wall:.2f} s from launch to ACK")
-        detected = [o for _, o in mp if o is not None]
-        if detected:
-            mp_upload = statistics.median(detected)
-            print(f"missionkit upload phase (MISSION_COUNT to ACK) {mk_upload:.2f} s / MAVProxy's own upload time "
-                  f"{mp_upload:.2f} s = {mk_upload / mp_upload:.2f} (target <= 0.5)")
-            print(f"missionkit whole job (heartbeat, upload, read-back) {mk_all:.2f} s / MAVProxy's own upload time "
-                  f"{mp_upload:.2f} s = {mk_all / mp_upload:.2f}")
-        print(f"missionkit whole job with read-back {mk_all:.2f} s / MAVProxy launch to ACK {wall:.2f} s = {mk_all / wall:.2f}")
-        mk_cli = statistics.median(cli)
-        print(f"as commands: `missionkit upload --missions` launch to exit (upload and read-back) {mk_cli:.2f} s / "
-              f"MAVProxy launch to ACK (upload only) {wall:.2f} s = {mk_cli / wall:.2f} (target <= 0.5)")
+        print("== mocks answering each message at once (--loop-hz 0): bound by this machine's CPU ==")
+        fleet_section(items, args.runs, work, 0.0)
+        mavproxy_section(items, args.runs, work, 0.0)
 
 
 if __name__ == "__main__":

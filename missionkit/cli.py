@@ -153,14 +153,16 @@ def cmd_upload(args: argparse.Namespace) -> int:
         raise InputError(f"--timeout: must be a positive number of seconds, got {args.timeout}")
     if args.part < 1:
         raise InputError(f"--part: parts are numbered from 1, got {args.part}")
-    if args.window < 1:
+    if args.window is not None and args.window < 1:
         raise InputError(f"--window: at least 1 (one item at a time), got {args.window}")
     params = load_params(args.params) if args.params else {}
     robots = [n.strip() for n in args.robots.split(",") if n.strip()] if args.robots is not None else None
     if robots is not None and not robots:
         raise InputError("--robots: give robot names separated by commas, e.g. --robots r2,r5")
     options = dict(timeout=args.timeout, any_vehicle=args.any_vehicle, force=args.force, params=params,
-                   sitl=args.sitl, progress=not args.json and sys.stdout.isatty(), window=args.window)
+                   sitl=args.sitl, progress=not args.json and sys.stdout.isatty())
+    if args.window is not None:
+        options["window"] = args.window
     if args.missions is not None:
         if args.max_items is not None or args.crs or args.headland is not None:
             raise InputError("--missions: uploads exported files as they are; --max-items, --crs and --headland "
@@ -228,8 +230,8 @@ def build_parser() -> argparse.ArgumentParser:
                                                      "the plan is still made for the whole fleet")
     s.add_argument("--max-items", type=int, metavar="N", help="mission items per upload (overrides plan.max_mission_items)")
     s.add_argument("--params", metavar="FILE", help="ArduPilot .parm file to set on every robot before uploading")
-    s.add_argument("--window", type=int, default=4, metavar="N", help="items (upload) and requests (read-back) in "
-                   "flight to an ArduPilot vehicle (default 4; 1: one at a time; other autopilots always get 1)")
+    s.add_argument("--window", type=int, metavar="N", help="items (upload) and requests (read-back) in "
+                   "flight to an ArduPilot vehicle (default 5; 1: one at a time; other autopilots always get 1)")
     s.add_argument("--any-vehicle", action="store_true", help="accept vehicles that are not ground rovers")
     s.add_argument("--force", action="store_true", help="upload even to a vehicle armed in AUTO")
     s.add_argument("--sitl", action="store_true", help="start a mock ArduPilot Rover on each robot's connection first")

@@ -330,11 +330,10 @@ def test_heartbeats_stop_during_reboot(rover, gcs):
     conn = gcs(mock)
     ready(mock)
     assert recv(conn, "HEARTBEAT")
-    mock.reboot()
-    collect(conn, "HEARTBEAT", 0.05)  # drain what was already in flight
     t0 = time.monotonic()
+    mock.reboot()
     hb = recv(conn, "HEARTBEAT", timeout=2.0, cond=lambda msg: msg.custom_mode == 16)
-    assert time.monotonic() - t0 > 0.35
+    assert time.monotonic() - t0 >= 0.5  # silent for reboot_seconds, then INITIALISING
     assert hb.get_seq() <= 1  # sequence numbers restart after a reboot
 
 

@@ -10,7 +10,7 @@ import pytest
 
 from missionkit.field import load_field
 from missionkit.fleet import Robot, Signing, load_fleet, parse_fleet
-from missionkit.link.fleet import upload_fleet
+from missionkit.link.fleet import ARDUPILOT_WINDOW, upload_fleet
 from missionkit.mission.item import MissionItem
 from missionkit.planner.plan import plan
 from missionkit.mission.items import build_missions
@@ -327,8 +327,9 @@ def test_upload_asks_for_the_heartbeat_instead_of_waiting_for_it():
         mock.stop()
     assert res.result == "verified", res.error
     assert len(asked) >= 2  # once at once, again while it was INITIALISING
-    # ArduPilot answers each read-back request on its own: the first four went out together
-    assert len(reads) == 30 and len({r.time for r in reads[:4]}) == 1 and reads[4].time > reads[0].time
+    # ArduPilot answers each read-back request on its own: the first `window` went out together
+    w = ARDUPILOT_WINDOW
+    assert len(reads) == 30 and len({r.loop for r in reads[:w]}) == 1 and reads[w].loop > reads[0].loop
     assert stored(mock)[1:] == sent(mission)[1:]
 
 

@@ -28,7 +28,7 @@ PARAM_RETRY_S = 0.5
 PARAM_RETRIES = 4
 NO_SPACE_GRACE_S = 0.3
 HEARTBEAT_REQUEST_S = 0.5
-ARDUPILOT_WINDOW = 4
+ARDUPILOT_WINDOW = 5  # MAVProxy, ArduPilot's own ground station, keeps 5 download requests in flight
 
 Progress = Callable[[str, str, int, int], None]
 
