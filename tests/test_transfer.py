@@ -193,3 +193,15 @@ def test_an_accepted_ack_before_every_item_was_sent_is_not_success():
 def test_upload_window_must_be_positive():
     with pytest.raises(ValueError, match="window"):
         Upload([stored_item(0)], VEHICLE, window=0)
+
+
+def test_windowed_upload_times_out_after_round_trips_not_after_the_gap_between_requests():
+    """Requests come window-many per round trip; the round trip is from an item to the request
+    for the next one, so a 40 ms link gets a 160 ms timeout (4 RTT), not one from 0 ms gaps."""
+    u = Upload([stored_item(i) for i in range(20)], VEHICLE, window=4)
+    u.start(0.0)
+    assert seqs(u.feed(request(0), 0.04)) == [0, 1, 2, 3]
+    for seq in (1, 2, 3, 4):                               # one loop stored 0..3: four requests at once
+        u.feed(request(seq), 0.08)
+    assert u.tick(0.08 + 0.15) == []
+    assert seqs(u.tick(0.08 + 0.17)) == [4, 5]             # the timeout: window 2 from the highest request

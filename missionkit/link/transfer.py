@@ -108,9 +108,11 @@ class _Machine:
 
     def _sample(self, now: float) -> None:
         if self._sent_at is not None and self._tries == 0:
-            rtt = now - self._sent_at
-            self._srtt = rtt if self._srtt is None else 0.875 * self._srtt + 0.125 * rtt
+            self._rtt(now - self._sent_at)
         self._sent_at = None
+
+    def _rtt(self, rtt: float) -> None:
+        self._srtt = rtt if self._srtt is None else 0.875 * self._srtt + 0.125 * rtt
 
     def _send(self, msg, now: float, timeout: float, progressed: bool = True, retries: int | None = None) -> list:
         self._last, self._timeout, self._deadline = msg, timeout, now + timeout
@@ -169,6 +171,7 @@ class Upload(_Machine):
         self._streak = 0
         self._top = -1
         self._sent = -1
+        self._sent_once: dict[int, float] = {}
 
     def start(self, now: float) -> list:
         msg = mav.MAVLink_mission_count_message(self.target_system, self.target_component, len(self.items), self.mission_type)
@@ -200,7 +203,11 @@ class Upload(_Machine):
         if not 0 <= seq < n or (seq in self.requested and seq < self._top):
             return []
         again = seq in self.requested
-        self._sample(now)
+        if seq == 0:
+            self._sample(now)
+        elif not again and self._sent_once.get(seq - 1) is not None:
+            # item seq-1 stored, seq asked for: a round trip (Karn: not when seq-1 went twice)
+            self._rtt(now - self._sent_once[seq - 1])
         self.requested.add(seq)
         self._top = max(self._top, seq)
         self.progress = max(self.progress, seq)
@@ -215,10 +222,16 @@ class Upload(_Machine):
         last = min(seq + self.window - 1, n - 1)
         self._sent = last if again else max(self._sent, last)
         final = seq == n - 1
-        self._sent_at, self._deadline = now, now + (HANDSHAKE_TIMEOUT_S / 3 if final else self._item_timeout())
+        self._deadline = now + (HANDSHAKE_TIMEOUT_S / 3 if final else self._item_timeout())
         self._timeout = self._deadline - now
         self._tries, self._allowed = 0, RETRIES if final else self._patience()
-        return [self._item(s) for s in range(first, last + 1)]
+        return self._items(range(first, last + 1), now)
+
+    def _items(self, seqs: range, now: float) -> list:
+        """MISSION_ITEM_INT for `seqs`, noting when each first went (a second sending voids it)."""
+        for s in seqs:
+            self._sent_once[s] = None if s in self._sent_once else now
+        return [self._item(s) for s in seqs]
 
     def _item(self, seq: int):
         return item_message(self.items[seq], self.target_system, self.target_component, self.mission_type)
@@ -234,11 +247,11 @@ class Upload(_Machine):
         self._tries += 1
         if self._tries > self._allowed:
             return self._finish(False, None, self._timeout_message())
-        self._deadline, self._sent_at = now + self._timeout, None
+        self._deadline = now + self._timeout
         self.window, self._streak = max(1, self.window // 2), 0
         last = min(self._top + max(self.window, 2) - 1, len(self.items) - 1)
         self._sent = last  # what followed was refused while the vehicle waited: send it again
-        return [self._item(s) for s in range(self._top, last + 1)]
+        return self._items(range(self._top, last + 1), now)
 
     def _timeout_message(self) -> str:
         if not self.requested:
@@ -300,8 +313,7 @@ class Download(_Machine):
                 return []
             sent = self._asked.pop(msg.seq)
             if sent is not None:  # Karn: no RTT sample from an answer to a repeated request
-                rtt = now - sent
-                self._srtt = rtt if self._srtt is None else 0.875 * self._srtt + 0.125 * rtt
+                self._rtt(now - sent)
             self.received[msg.seq] = item_from_message(msg)
             self.progress = len(self.received)
             self._streak += 1
