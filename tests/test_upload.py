@@ -391,6 +391,29 @@ def test_upload_cli_sends_exported_files_as_they_are(capsys, tmp_path):
                                          len(read_mission_file(out / "r3.plan"))]
 
 
+def test_upload_cli_window_1_goes_one_item_at_a_time(capsys, tmp_path, monkeypatch):
+    """`--window 1` reaches the uploader: every item waits for its request."""
+    from missionkit.cli import main
+    from missionkit.link import fleet as link_fleet
+
+    windows = []
+    real = link_fleet.Upload
+
+    def spy(*args, **kwargs):
+        windows.append(kwargs.get("window"))
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(link_fleet, "Upload", spy)
+    fleet = _cli_fleet(tmp_path, n=2)
+    out = tmp_path / "out"
+    assert main(["export", "--field", "F5", "--fleet", str(fleet), "--out", str(out), "--format", "waypoints"]) == 0
+    capsys.readouterr()
+    code = main(["upload", "--missions", str(out), "--fleet", str(fleet), "--sitl", "--json", "--window", "1"])
+    res = json.loads(capsys.readouterr().out)
+    assert code == 0 and [r["result"] for r in res] == ["verified"] * 2
+    assert windows == [1, 1]
+
+
 @pytest.mark.parametrize("setup, args, message", [
     (lambda d: None, ["--missions", "{d}/nowhere"], "not a directory of exported missions"),
     (lambda d: (d / "r1.waypoints").unlink(), ["--missions", "{d}"], "no mission for robot r1 (part 1)"),
