@@ -92,6 +92,35 @@ class _Machine:
         self._srtt: float | None = None
         self._sent_at: float | None = None
         self.progress = 0
+        self.max_window = self.window = 1
+        self._streak = 0
+
+    def _set_window(self, window: int) -> None:
+        if window < 1:
+            raise ValueError(f"window must be >= 1, got {window}")
+        self.max_window = self.window = window
+
+    def _grow(self) -> None:
+        """One more answer in a row: each `window` of them widen the window by one, up to its maximum."""
+        self._streak += 1
+        if self._streak >= self.window and self.window < self.max_window:
+            self.window, self._streak = self.window + 1, 0
+
+    def _halve(self) -> None:
+        self.window, self._streak = max(1, self.window // 2), 0
+
+    def _expired(self, now: float) -> bool:
+        """True when the timer ran out with a retry left (the timer restarts and the window halves);
+        once the retries are used up the transfer fails instead."""
+        if self.done or now < self._deadline:
+            return False
+        self._tries += 1
+        if self._tries > self._allowed:
+            self._finish(False, None, self._timeout_message())
+            return False
+        self._deadline = now + self._timeout
+        self._halve()
+        return True
 
     @property
     def done(self) -> bool:
@@ -162,13 +191,10 @@ class Upload(_Machine):
     def __init__(self, items: list[MissionItem], target_system: int, target_component: int = 1,
                  mission_type: int = 0, retries: int = RETRIES, gcs_system: int = 255, window: int = 1):
         super().__init__(target_system, target_component, mission_type, retries)
-        if window < 1:
-            raise ValueError(f"window must be >= 1, got {window}")
+        self._set_window(window)
         self.items = list(items)
         self.gcs_system = gcs_system
         self.requested: set[int] = set()
-        self.max_window = self.window = window
-        self._streak = 0
         self._top = -1
         self._sent = -1
         self._sent_once: dict[int, float] = {}
@@ -212,12 +238,10 @@ class Upload(_Machine):
         self._top = max(self._top, seq)
         self.progress = max(self.progress, seq)
         if again:
-            self.window, self._streak = max(1, self.window // 2), 0
+            self._halve()
             first = seq
         else:
-            self._streak += 1
-            if self._streak >= self.window and self.window < self.max_window:
-                self.window, self._streak = self.window + 1, 0
+            self._grow()
             first = seq if self.max_window == 1 else max(seq, self._sent + 1)
         last = min(seq + self.window - 1, n - 1)
         self._sent = last if again else max(self._sent, last)
@@ -242,13 +266,8 @@ class Upload(_Machine):
         next request), the vehicle gets the item it expects."""
         if not self.requested:
             return super().tick(now)
-        if self.done or now < self._deadline:
+        if not self._expired(now):
             return []
-        self._tries += 1
-        if self._tries > self._allowed:
-            return self._finish(False, None, self._timeout_message())
-        self._deadline = now + self._timeout
-        self.window, self._streak = max(1, self.window // 2), 0
         last = min(self._top + max(self.window, 2) - 1, len(self.items) - 1)
         self._sent = last  # what followed was refused while the vehicle waited: send it again
         return self._items(range(self._top, last + 1), now)
@@ -270,11 +289,8 @@ class Download(_Machine):
     def __init__(self, target_system: int, target_component: int = 1, mission_type: int = 0,
                  retries: int = RETRIES, gcs_system: int = 255, window: int = 1):
         super().__init__(target_system, target_component, mission_type, retries)
-        if window < 1:
-            raise ValueError(f"window must be >= 1, got {window}")
+        self._set_window(window)
         self.gcs_system = gcs_system
-        self.max_window = self.window = window
-        self._streak = 0
         self.count: int | None = None
         self.received: dict[int, MissionItem] = {}
         self._next = 0
@@ -316,9 +332,7 @@ class Download(_Machine):
                 self._rtt(now - sent)
             self.received[msg.seq] = item_from_message(msg)
             self.progress = len(self.received)
-            self._streak += 1
-            if self._streak >= self.window and self.window < self.max_window:
-                self.window, self._streak = self.window + 1, 0
+            self._grow()
             if len(self.received) == self.count:
                 return self._finish_ok()
             return self._fill(now)
@@ -331,13 +345,8 @@ class Download(_Machine):
         """Before the count: resend MISSION_REQUEST_LIST; after: ask again for every unanswered seq."""
         if self.count is None or self.done:
             return super().tick(now)
-        if now < self._deadline:
+        if not self._expired(now):
             return []
-        self._tries += 1
-        if self._tries > self._allowed:
-            return self._finish(False, None, self._timeout_message())
-        self._deadline = now + self._timeout
-        self.window, self._streak = max(1, self.window // 2), 0
         for seq in self._asked:
             self._asked[seq] = None
         return [self._request(seq) for seq in sorted(self._asked)]
