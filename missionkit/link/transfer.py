@@ -246,8 +246,8 @@ class Upload(_Machine):
         last = min(seq + self.window - 1, n - 1)
         self._sent = last if again else max(self._sent, last)
         final = seq == n - 1
-        self._deadline = now + (HANDSHAKE_TIMEOUT_S / 3 if final else self._item_timeout())
-        self._timeout = self._deadline - now
+        self._timeout = HANDSHAKE_TIMEOUT_S / 3 if final else self._item_timeout()
+        self._deadline = now + self._timeout
         self._tries, self._allowed = 0, RETRIES if final else self._patience()
         return self._items(range(first, last + 1), now)
 
