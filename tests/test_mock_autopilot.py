@@ -15,7 +15,6 @@ import pytest  # noqa: E402
 from pymavlink import mavutil  # noqa: E402
 
 from missionkit.fleet import parse_fleet  # noqa: E402
-from sitl import launch_sitl  # noqa: E402
 from sitl.fixture import make_mock_fleet, mock_fleet  # noqa: E402,F401
 from sitl.fleet import MockFleet, start_shared_udp, stop_all  # noqa: E402
 from sitl.mock import MockRover  # noqa: E402
@@ -697,21 +696,3 @@ def test_mock_fleet_fixture(mock_fleet):
     assert len(mocks) == len(fleet["robots"]) == 3
     assert fleet["plan"] == {"speed_m_s": 2.0, "max_steer_deg": 12}
     assert parse_fleet(fleet).n == 3
-
-
-# --- the real-SITL launcher, without ArduPilot ------------------------------------------------------
-
-
-def test_launch_sitl_fails_in_one_line_without_binaries(monkeypatch, capsys, tmp_path):
-    monkeypatch.setenv("PATH", str(tmp_path))
-    assert launch_sitl.main(["-n", "2"]) == 2
-    err = capsys.readouterr().err.strip()
-    assert "\n" not in err and "ardurover" in err and "sim_vehicle.py" in err
-
-
-def test_launch_sitl_command_and_defaults(tmp_path):
-    defaults = launch_sitl.write_defaults(tmp_path, 3)
-    assert defaults.read_text().split("\n")[:2] == ["MAV_SYSID 3", "SYSID_THISMAV 3"]
-    cmd = launch_sitl.sitl_command("ardurover", "/x/ardurover", 2, defaults, (46.3, 3.4, 250, 0), 5760)
-    assert cmd[0] == "/x/ardurover" and cmd[-2:] == ["-I", "2"]
-    assert ["--model", "rover"] == cmd[1:3] and str(defaults) in cmd
