@@ -1,8 +1,11 @@
 """Shared helpers: synthetic fields built in a metric CRS, the shipped fleets."""
 from __future__ import annotations
 
+import os
+
 import numpy as np
 import pytest
+from hypothesis import settings
 from pyproj import Transformer
 from shapely.geometry import Polygon
 import shapely
@@ -13,14 +16,24 @@ from missionkit.resources import missions_dir
 
 pytest_plugins = ["sitl.fixture"]
 
+# Property tests draw the same examples on every run, so a red run is a real regression and can be
+# replayed anywhere; HYPOTHESIS_PROFILE=explore draws new ones (and more of them) to look for bugs.
+settings.register_profile("ci", derandomize=True, database=None, print_blob=True)
+settings.register_profile("explore", derandomize=False)
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
+
 MONTOLDRE_L93 = (733200.0, 6582000.0)
+
+
+def lonlat_of(poly: Polygon, crs: str = "EPSG:2154") -> Polygon:
+    """`poly`, given in `crs`, in WGS84 longitude and latitude."""
+    inv = Transformer.from_crs(crs, "EPSG:4326", always_xy=True)
+    return shapely.transform(poly, lambda xy: np.column_stack(inv.transform(xy[:, 0], xy[:, 1])))
 
 
 def metric_field(poly: Polygon, crs: str = "EPSG:2154", name: str = "synthetic") -> Field:
     """A Field whose metric outline in `crs` is `poly` (up to the projection round trip)."""
-    inv = Transformer.from_crs(crs, "EPSG:4326", always_xy=True)
-    lonlat = shapely.transform(poly, lambda xy: np.column_stack(inv.transform(xy[:, 0], xy[:, 1])))
-    return field_from_lonlat(lonlat, name=name, source=f"<{name}>", crs=crs)
+    return field_from_lonlat(lonlat_of(poly, crs), name=name, source=f"<{name}>", crs=crs)
 
 
 def rectangle(length: float, width: float, azimuth_deg: float, centre=MONTOLDRE_L93) -> Polygon:

@@ -11,7 +11,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from shapely.geometry import MultiPoint, Polygon
 
-from conftest import MONTOLDRE_L93, metric_field, shipped_fleet
+from conftest import MONTOLDRE_L93, lonlat_of, metric_field, shipped_fleet
 from missionkit.errors import InputError
 from missionkit.field import load_field
 from missionkit.fleet import Robot, Vehicle
@@ -162,6 +162,10 @@ def near_convex(draw):
 @given(poly=near_convex(), n=st.integers(1, 10), cap=st.sampled_from([None, 12.0, 18.0]))
 def test_random_fields_and_fleets_are_admissible(poly, n, cap):
     if not poly.is_valid or poly.area < 8000 or poly.geom_type != "Polygon":
+        return
+    if not lonlat_of(poly).is_valid:
+        with pytest.raises(InputError, match="invalid polygon"):
+            metric_field(poly)  # a near-degenerate outline that the lon/lat round trip made self-intersect
         return
     try:
         p = plan(metric_field(poly), make_fleet(n, cap=cap))
