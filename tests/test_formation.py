@@ -173,3 +173,24 @@ def test_random_fields_and_fleets_are_admissible(poly, n, cap):
         assert "no" in str(e)  # e.g. a sliver no fleet pass fits in: refused, never wrong
         return
     assert_admissible(p)
+
+
+# Outlines the random-field test drew that one robot of the fleet could work, and that the planner
+# still refuses ("a pass is too short for the turns at its ends"): kept as explicit cases until the
+# whole field (short passes included) is planned. strict: they fail the suite once they plan.
+_REFUSED_BUT_WORKABLE = [
+    ([(733085.0551281554, 6581866.518351802), (733227.2400564144, 6581822.074927765),
+      (733297.9427800411, 6581859.139207661), (733376.1524168696, 6582000.0)], 4, 12.0),
+    ([(733399.584544894, 6582000.0), (733399.5865407595, 6582000.0), (733349.5028321662, 6582007.4813771285),
+      (733345.7162223306, 6582079.60513507), (733207.9789624832, 6582171.040298544),
+      (733123.26189061, 6582147.691846254), (733111.8408013781, 6582144.604148844),
+      (733379.7450797957, 6581957.210926634)], 8, None),
+]
+
+
+@pytest.mark.xfail(strict=True, raises=InputError, reason="a pass too short for its turns is refused, not worked")
+@pytest.mark.parametrize("outline, n, cap", _REFUSED_BUT_WORKABLE)
+def test_fields_drawn_at_random_that_are_still_refused(outline, n, cap):
+    poly = Polygon(outline)
+    assert poly.is_valid and poly.area > 8000 and lonlat_of(poly).is_valid
+    assert_admissible(plan(metric_field(poly), make_fleet(n, cap=cap)))
