@@ -10,10 +10,10 @@ from missionkit.link.fleet import Progress, RobotResult
 
 
 def results_table(results: list[RobotResult]) -> str:
-    """robot, sysid, items, result, seconds, and the error of each failed robot."""
-    rows = [("robot", "sysid", "items", "result", "seconds")]
-    rows += [(r.robot, str(r.sysid), str(r.items), r.result, f"{r.seconds:.1f}") for r in results]
-    widths = [max(len(row[i]) for row in rows) for i in range(5)]
+    """robot, sysid, items, result, seconds, attempts, and the error of each failed robot."""
+    rows = [("robot", "sysid", "items", "result", "seconds", "attempts")]
+    rows += [(r.robot, str(r.sysid), str(r.items), r.result, f"{r.seconds:.1f}", str(r.attempts)) for r in results]
+    widths = [max(len(row[i]) for row in rows) for i in range(len(rows[0]))]
     lines = ["  ".join(c.ljust(w) if i in (0, 3) else c.rjust(w) for i, (c, w) in enumerate(zip(row, widths))) for row in rows]
     lines += [f"{r.robot}: {r.error}" for r in results if r.error]
     return "\n".join(lines)

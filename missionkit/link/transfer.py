@@ -17,6 +17,8 @@ ITEM_TIMEOUT_S = 0.25
 RETRIES = 5
 ITEM_PATIENCE_S = 10.0
 MIN_ITEM_TIMEOUT_S = 0.05
+LOCKSTEP_PROBES = 2
+LOCKSTEP_PATIENCE_S = 3.0
 
 RESULT_TEXT = {
     mav.MAV_MISSION_ACCEPTED: "accepted",
@@ -130,10 +132,10 @@ class _Machine:
         """The spec's 250 ms per item, shortened to 4 round trips on a link measured to be faster."""
         return ITEM_TIMEOUT_S if self._srtt is None else min(ITEM_TIMEOUT_S, max(MIN_ITEM_TIMEOUT_S, 4 * self._srtt))
 
-    def _patience(self) -> int:
-        """Resends allowed per item: as many as fit in ITEM_PATIENCE_S (the vehicle itself gives up
-        after 8 s), whatever the timeout."""
-        return math.ceil(ITEM_PATIENCE_S / self._item_timeout())
+    def _patience(self, seconds: float = ITEM_PATIENCE_S) -> int:
+        """Timeouts allowed per item: as many as fit in `seconds` (ArduPilot itself gives up after
+        8 s), whatever the timeout."""
+        return math.ceil(seconds / self._item_timeout())
 
     def _sample(self, now: float) -> None:
         if self._sent_at is not None and self._tries == 0:
@@ -186,7 +188,10 @@ class Upload(_Machine):
     loop instead of one. A repeated request or a timeout halves the window and resends from the
     highest request (the items after those it was waiting for were refused, so they go again);
     each `window` requests in a row widen it again by one. With `window` 1 every
-    request is answered with exactly the item asked for, as the protocol specifies."""
+    request is answered with exactly the item asked for, as the protocol specifies; a timeout then
+    resends it and the one after it at most LOCKSTEP_PROBES times, and re-requesting is left to the
+    vehicle, as the protocol has it: MAVSDK's server restarts its own re-request timer on every item
+    it gets, so items resent without end keep it from asking for the one it misses."""
 
     def __init__(self, items: list[MissionItem], target_system: int, target_component: int = 1,
                  mission_type: int = 0, retries: int = RETRIES, gcs_system: int = 255, window: int = 1):
@@ -248,8 +253,14 @@ class Upload(_Machine):
         final = seq == n - 1
         self._timeout = HANDSHAKE_TIMEOUT_S / 3 if final else self._item_timeout()
         self._deadline = now + self._timeout
-        self._tries, self._allowed = 0, RETRIES if final else self._patience()
+        self._tries, self._allowed = 0, RETRIES if final else self._patience(self._patience_s())
         return self._items(range(first, last + 1), now)
+
+    def _patience_s(self) -> float:
+        """How long to wait for the next request. One item at a time the vehicle drives the
+        transfer, asking again on its own timer (MAVSDK every 0.5 s, ArduPilot every 1 s), so 3 s
+        without a request means it gave up; windowed (ArduPilot, which cancels after 8 s) 10 s."""
+        return LOCKSTEP_PATIENCE_S if self.max_window == 1 else ITEM_PATIENCE_S
 
     def _items(self, seqs: range, now: float) -> list:
         """MISSION_ITEM_INT for `seqs`, noting when each first went (a second sending voids it)."""
@@ -268,6 +279,8 @@ class Upload(_Machine):
             return super().tick(now)
         if not self._expired(now):
             return []
+        if self.max_window == 1 and self._tries > LOCKSTEP_PROBES:
+            return []
         last = min(self._top + max(self.window, 2) - 1, len(self.items) - 1)
         self._sent = last  # what followed was refused while the vehicle waited: send it again
         return self._items(range(self._top, last + 1), now)
@@ -284,7 +297,10 @@ class Download(_Machine):
     answers each request on its own, so the read-back costs count/window round trips instead of
     count. A timeout halves the window (a vehicle short of transmit space drops answers) and each
     `window` answers in a row without one widen it again by one, up to the `window` asked for.
-    Duplicates and stray items are ignored; on a timeout every unanswered request is asked again."""
+    Duplicates and stray items are ignored; on a timeout every unanswered request is asked again.
+    One request at a time, a second timeout on seq k asks for k-1 first: MAVSDK's server answers
+    only a request for the item after the one it last sent (or an earlier one), so once a late
+    duplicate request has moved it back it ignores k until asked for k-1."""
 
     def __init__(self, target_system: int, target_component: int = 1, mission_type: int = 0,
                  retries: int = RETRIES, gcs_system: int = 255, window: int = 1):
@@ -349,7 +365,11 @@ class Download(_Machine):
             return []
         for seq in self._asked:
             self._asked[seq] = None
-        return [self._request(seq) for seq in sorted(self._asked)]
+        out = [self._request(seq) for seq in sorted(self._asked)]
+        low = min(self._asked, default=0)
+        if self.max_window == 1 and self._tries >= 2 and low > 0:
+            out.insert(0, self._request(low - 1))
+        return out
 
     def _finish_ok(self) -> list:
         ack = mav.MAVLink_mission_ack_message(self.target_system, self.target_component, mav.MAV_MISSION_ACCEPTED, self.mission_type)
