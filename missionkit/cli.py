@@ -155,12 +155,14 @@ def cmd_upload(args: argparse.Namespace) -> int:
         raise InputError(f"--part: parts are numbered from 1, got {args.part}")
     if args.window is not None and args.window < 1:
         raise InputError(f"--window: at least 1 (one item at a time), got {args.window}")
+    if args.retries < 0:
+        raise InputError(f"--retries: a number of new attempts >= 0 (0: none), got {args.retries}")
     params = load_params(args.params) if args.params else {}
     robots = [n.strip() for n in args.robots.split(",") if n.strip()] if args.robots is not None else None
     if robots is not None and not robots:
         raise InputError("--robots: give robot names separated by commas, e.g. --robots r2,r5")
     options = dict(timeout=args.timeout, any_vehicle=args.any_vehicle, force=args.force, params=params,
-                   sitl=args.sitl, progress=not args.json and sys.stdout.isatty())
+                   sitl=args.sitl, progress=not args.json and sys.stdout.isatty(), retries=args.retries)
     if args.window is not None:
         options["window"] = args.window
     if args.missions is not None:
@@ -232,6 +234,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--params", metavar="FILE", help="ArduPilot .parm file to set on every robot before uploading")
     s.add_argument("--window", type=int, metavar="N", help="items (upload) and requests (read-back) in "
                    "flight to an ArduPilot vehicle (default 5; 1: one at a time; other autopilots always get 1)")
+    s.add_argument("--retries", type=int, default=2, metavar="N", help="upload a robot again from the start, "
+                   "up to N more times, when its transfer failed in a way a new attempt can mend (the vehicle "
+                   "cancelled, stopped answering, rebooted, or the read-back differs); default 2, 0: never")
     s.add_argument("--any-vehicle", action="store_true", help="accept vehicles that are not ground rovers")
     s.add_argument("--force", action="store_true", help="upload even to a vehicle armed in AUTO")
     s.add_argument("--sitl", action="store_true", help="start a mock ArduPilot Rover on each robot's connection first")
@@ -248,9 +253,10 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--latency", type=float, default=0.0, help="added latency in seconds")
     s.add_argument("--seed", type=int, default=0, help="seed of the fault injection")
     s.add_argument("--request-int", action="store_true", help="request items with MISSION_REQUEST_INT, not the legacy MISSION_REQUEST")
-    s.add_argument("--capacity", type=int, default=1312, help="mission items the mock holds (default 1312, SITL's)")
-    s.add_argument("--loop-hz", type=float, default=400.0, help="scheduler loops a second that handle received "
-                   "messages (default 400, Rover's GCS rate; 0: each message at once)")
+    s.add_argument("--capacity", type=int, default=655, help="mission items the mock holds, home included "
+                   "(default 655, ArduRover 4.7 SITL's)")
+    s.add_argument("--loop-hz", type=float, default=50.0, help="scheduler loops a second that handle received "
+                   "messages (default 50, ArduRover 4.7 SITL's SCHED_LOOP_RATE; 0: each message at once)")
     s.set_defaults(func=cmd_sitl)
 
     s = sub.add_parser("show", help="summarise a .waypoints or .plan mission file")

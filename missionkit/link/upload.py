@@ -12,7 +12,7 @@ from typing import TYPE_CHECKING, Iterator
 
 from missionkit.errors import InputError
 from missionkit.fleet import Fleet, parse_connection
-from missionkit.link.fleet import ARDUPILOT_WINDOW, RobotResult, signing_key, upload_fleet
+from missionkit.link.fleet import ARDUPILOT_WINDOW, RETRIES, RobotResult, signing_key, upload_fleet
 from missionkit.link.report import progress_bars
 from missionkit.mission.formats import read_mission_file
 from missionkit.mission.item import MissionItem
@@ -154,16 +154,18 @@ def run_upload(plan: FleetPlan, part: int = 1, max_items: int | None = None, rob
 
 def upload_missions(fleet: Fleet, missions: dict[str, list[MissionItem]], timeout: float = 10.0,
                     any_vehicle: bool = False, force: bool = False, params: dict[str, float] | None = None,
-                    sitl: bool = False, progress: bool = False, window: int = ARDUPILOT_WINDOW) -> list[RobotResult]:
+                    sitl: bool = False, progress: bool = False, window: int = ARDUPILOT_WINDOW,
+                    retries: int = RETRIES) -> list[RobotResult]:
     """Upload each robot's mission to all robots at once, proving each by read-back; with `sitl`,
     against mocks started on the robots' connections; `progress` draws one bar per robot;
-    `window` items in flight to ArduPilot vehicles (1: one at a time)."""
+    `window` items in flight to ArduPilot vehicles (1: one at a time); `retries` new attempts for a
+    robot whose transfer failed in a way that a new attempt can mend."""
     robots = [r.name for r in fleet.robots]
 
     def go() -> list[RobotResult]:
         with progress_bars(robots, progress) as update:
             return upload_fleet(fleet, missions, timeout=timeout, any_vehicle=any_vehicle, force=force,
-                                params=params, progress=update, window=window)
+                                params=params, progress=update, window=window, retries=retries)
 
     if not sitl:
         return go()
@@ -172,9 +174,10 @@ def upload_missions(fleet: Fleet, missions: dict[str, list[MissionItem]], timeou
 
 
 def serve_mocks(fleet: Fleet, loss: float = 0.0, duplicate: float = 0.0, reorder: float = 0.0,
-                latency: float = 0.0, seed: int = 0, request_int: bool = False, capacity: int = 1312,
-                loop_hz: float = 400.0) -> None:
-    """Run one mock per robot until interrupted (Ctrl-C)."""
+                latency: float = 0.0, seed: int = 0, request_int: bool = False, capacity: int = 655,
+                loop_hz: float = 50.0) -> None:
+    """Run one mock per robot until interrupted (Ctrl-C); the defaults are ArduRover 4.7 SITL's
+    (655 items, a 50 Hz scheduler loop)."""
     for name, p in (("--loss", loss), ("--duplicate", duplicate), ("--reorder", reorder)):
         if not 0 <= p <= 1:
             raise InputError(f"{name}: a probability in [0, 1], got {p}")
