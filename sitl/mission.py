@@ -19,13 +19,16 @@ class MissionHost(Protocol):
     def capacity_now(self) -> int: ...
     def mission_running(self) -> bool: ...
     def item_written(self, received_in_upload: int) -> bool: ...
+    def protocol_ready(self) -> bool: ...
+    def total_changed(self, total: int) -> None: ...
+    def mission_replaced(self) -> None: ...
 
 
 @dataclass(frozen=True)
 class MissionConfig:
     """Capacity (items, home included), request style and the two upload timers."""
 
-    capacity: int = 1312
+    capacity: int = 655
     request_int: bool = False
     item_resend_s: float = 1.0
     upload_timeout_s: float = 8.0
@@ -77,10 +80,15 @@ class MissionServer:
     }
 
     def handle(self, peer: Any, msg: Message, now: float) -> bool:
-        """Process one mission-protocol message; False when it is not one."""
+        """Process one mission-protocol message; False when it is not one. Until the vehicle has created
+        its protocol handlers (the first moments after boot) every request gets MISSION_ACK UNSUPPORTED."""
         kind = msg.get_type()
         if kind not in self._HANDLERS:
             return False
+        if not self._host.protocol_ready():
+            if self._HANDLERS[kind] is not None:
+                self._ack(peer, msg, m.MAV_MISSION_UNSUPPORTED)
+            return True
         if getattr(msg, "mission_type", MISSION) != MISSION:
             self._ack(peer, msg, m.MAV_MISSION_UNSUPPORTED)
             return True
@@ -129,7 +137,7 @@ class MissionServer:
             self._ack(peer, msg, m.MAV_MISSION_NO_SPACE)
             self._host.send_text(None, m.MAV_SEVERITY_WARNING, f"Only {capacity} items are supported")
             return
-        del self.items[msg.count:]
+        self._truncate(msg.count)
         self.uploads_started += 1
         if msg.count == 0:
             self._complete(peer, msg)
@@ -192,6 +200,7 @@ class MissionServer:
             self.items[stored.seq] = stored
         elif stored.seq == len(self.items):
             self.items.append(stored)
+            self._host.total_changed(len(self.items))
         else:
             return m.MAV_MISSION_ERROR
         return m.MAV_MISSION_ACCEPTED
@@ -204,8 +213,14 @@ class MissionServer:
         up.last_request = now
 
     def _complete(self, peer: Any, msg: Message) -> None:
-        self._host.send_text(peer, m.MAV_SEVERITY_INFO, "Flight plan received")
         self._ack(peer, msg, m.MAV_MISSION_ACCEPTED)
+        self._host.send_text(peer, m.MAV_SEVERITY_INFO, "Flight plan received")
+        self._host.mission_replaced()
+
+    def _truncate(self, count: int) -> None:
+        if len(self.items) > count:
+            del self.items[count:]
+            self._host.total_changed(count)
 
     # --- download and clear -----------------------------------------------------------------------
 
@@ -262,8 +277,9 @@ class MissionServer:
         if self._host.mission_running():
             self._ack(peer, msg, m.MAV_MISSION_ERROR)
             return
-        self.items.clear()
-        self._complete(peer, msg)
+        self._truncate(0)
+        self._ack(peer, msg, m.MAV_MISSION_ACCEPTED)
+        self._host.mission_replaced()
 
     def _ack(self, peer: Any, msg: Message, result: int) -> None:
         self._host.reply(peer, m.MAVLink_mission_ack_message(

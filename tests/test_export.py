@@ -131,7 +131,8 @@ def test_mavproxy_loads_the_exported_file_into_an_autopilot(f3_export, tmp_path)
     exe = shutil.which("mavproxy.py") or str(__import__("pathlib").Path(sys.executable).parent / "mavproxy.py")
     path = f3_export / "r2.waypoints"
     expected = parse_waypoints(path.read_text(), str(path))
-    mock = MockRover("tcp:127.0.0.1:0", sysid=1, init_seconds=0.2).start()
+    # booted before MAVProxy connects, as a launched SITL is: MAVProxy does not retry a NO_SPACE
+    mock = MockRover("tcp:127.0.0.1:0", sysid=1, init_seconds=0.2, boot_on_connect=False).start()
     proc = subprocess.Popen([exe, f"--master={mock.gcs_connection}", "--target-system=1", "--non-interactive",
                              "--default-modules=wp", f"--cmd=wp load {path}"], cwd=tmp_path,
                             stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)

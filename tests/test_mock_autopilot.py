@@ -17,11 +17,13 @@ from pymavlink import mavutil  # noqa: E402
 from missionkit.fleet import parse_fleet  # noqa: E402
 from sitl.fixture import make_mock_fleet, mock_fleet  # noqa: E402,F401
 from sitl.fleet import MockFleet, start_shared_udp, stop_all  # noqa: E402
+from sitl import vehicle_state as vs  # noqa: E402
 from sitl.mock import MockRover  # noqa: E402
 
 m = mavutil.mavlink
 HOME = (46.3368, 3.4304, 250.0)
-FAST = {"init_seconds": 0.1, "telemetry_hz": 10.0}
+FAST = {"init_seconds": 0.1, "telemetry_hz": 10.0, "gps_fix_s": 0.2, "home_delay_s": 0.0, "prearm_s": 0.2,
+        "ekf_ready_s": 0.3}
 
 
 # --- helpers --------------------------------------------------------------------------------------
@@ -80,6 +82,14 @@ def ready(mock: MockRover, timeout: float = 3.0) -> None:
         time.sleep(0.01)
 
 
+def booted_for(mock: MockRover, seconds: float, timeout: float = 3.0) -> None:
+    """Wait until the mock's own clock says `seconds` since boot."""
+    deadline = time.monotonic() + timeout
+    while mock.boot_seconds < seconds:
+        assert time.monotonic() < deadline, f"mock never reached {seconds} s after boot"
+        time.sleep(0.01)
+
+
 def waypoints(n: int, frame: int = 3) -> list[tuple]:
     """n items: a placeholder home at seq 0, then NAV_WAYPOINTs 1 m apart (degE7 lat/lon)."""
     items = [(0, 0, 16, 0.0, 0.0, 0.0, 0.0, 0, 0, 0.0)]
@@ -129,29 +139,35 @@ def test_heartbeat_and_position(rover, gcs):
     mock = rover(sysid=3)
     conn = gcs(mock)
     ready(mock)
-    hb = recv(conn, "HEARTBEAT", cond=lambda msg: msg.custom_mode == 4)
+    hb = recv(conn, "HEARTBEAT", cond=lambda msg: msg.custom_mode == vs.MANUAL)
     assert hb is not None
     assert (hb.type, hb.autopilot, hb.mavlink_version) == (m.MAV_TYPE_GROUND_ROVER, m.MAV_AUTOPILOT_ARDUPILOTMEGA, 3)
-    assert hb.base_mode & m.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
-    assert not hb.base_mode & m.MAV_MODE_FLAG_SAFETY_ARMED
+    # MANUAL disarmed, as ArduRover 4.7 SITL reports it: custom mode and manual input, system ACTIVE
+    assert hb.base_mode == m.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | m.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED == 65
+    assert hb.system_status == m.MAV_STATE_ACTIVE
     assert (hb.get_srcSystem(), hb.get_srcComponent()) == (3, 1)
-    pos = recv(conn, "GLOBAL_POSITION_INT")
+    pos = recv(conn, "GLOBAL_POSITION_INT", cond=lambda msg: msg.lat != 0)  # once the GPS has a fix
     assert (pos.lat, pos.lon) == (round(HOME[0] * 1e7), round(HOME[1] * 1e7))
     assert recv(conn, "MISSION_CURRENT") is not None
 
 
-def test_default_timers_are_ardupilots():
+def test_default_timers_are_ardurover_4_7_sitls():
+    """The figures measured on ArduRover 4.7 SITL at speedup 1 (see the probe)."""
     mock = MockRover()
     try:
         config = mock._mission.config
-        assert (config.item_resend_s, config.upload_timeout_s, config.capacity) == (1.0, 8.0, 1312)
-        assert (mock.init_seconds, mock.telemetry_period, mock.home_position[:2]) == (0.5, 1.0, HOME[:2])
-        assert mock.loop_hz == 400.0  # Rover's GCS::update_receive rate
+        assert (config.item_resend_s, config.upload_timeout_s, config.capacity) == (1.0, 8.0, 655)
+        assert (mock.init_seconds, mock.telemetry_period, mock.home_position[:2]) == (2.37, 1.0, HOME[:2])
+        assert mock.loop_hz == 50.0  # SCHED_LOOP_RATE: one lockstep item per 20 ms
+        t = mock.times
+        assert (t.mission_unsupported_s, t.first_heartbeat_s, t.gps_fix_s, t.home_s, t.prearm_s, t.ekf_ready_s) \
+            == pytest.approx((0.03, 1.0, 9.8, 10.35, 24.0, 41.9))
+        assert mock.initial_mode == vs.MANUAL and mock.boot_on_connect and not mock.set_mode_ack
     finally:
         mock.stop()
 
 
-def test_initialising_then_hold_and_no_space_meanwhile(rover, gcs):
+def test_initialising_then_manual_and_no_space_meanwhile(rover, gcs):
     mock = rover(init_seconds=0.5)
     conn = gcs(mock)
     assert recv(conn, "HEARTBEAT").custom_mode == 16
@@ -160,8 +176,8 @@ def test_initialising_then_hold_and_no_space_meanwhile(rover, gcs):
     assert ack.type == m.MAV_MISSION_NO_SPACE
     assert (ack.target_system, ack.target_component) == (255, 0)
     assert mock.uploads_started == 0
-    hold = recv(conn, "HEARTBEAT", cond=lambda msg: msg.custom_mode != 16)
-    assert hold.custom_mode == 4
+    after = recv(conn, "HEARTBEAT", cond=lambda msg: msg.custom_mode != 16)
+    assert after.custom_mode == vs.MANUAL
     ack, _ = upload(conn, waypoints(3))
     assert ack.type == m.MAV_MISSION_ACCEPTED
 
@@ -170,10 +186,10 @@ def test_no_space_over_capacity(rover, gcs):
     mock = rover()
     conn = gcs(mock)
     ready(mock)
-    conn.mav.mission_count_send(1, 1, 1313, 0)
+    conn.mav.mission_count_send(1, 1, 656, 0)
     assert recv(conn, "MISSION_ACK").type == m.MAV_MISSION_NO_SPACE
-    assert "Only 1312 items are supported" in recv(conn, "STATUSTEXT").text
-    conn.mav.mission_count_send(1, 1, 1312, 0)
+    assert "Only 655 items are supported" in recv(conn, "STATUSTEXT").text
+    conn.mav.mission_count_send(1, 1, 655, 0)
     assert recv(conn, ["MISSION_REQUEST", "MISSION_ACK"]).get_type() == "MISSION_REQUEST"
 
 
@@ -319,7 +335,7 @@ def test_reboot_after_k_items(rover, gcs):
     assert hb.get_type() == "HEARTBEAT" and time.monotonic() - t_reboot > 0.45
     assert [i.seq for i in mock.mission_items] == [0, 1, 2]  # what was written stays
     assert not mock.receiving
-    assert recv(conn, "HEARTBEAT", cond=lambda msg: msg.custom_mode == 4, timeout=2.0)
+    assert recv(conn, "HEARTBEAT", cond=lambda msg: msg.custom_mode == vs.MANUAL, timeout=2.0)
     ack, _ = upload(conn, items)  # it reboots once only
     assert ack.type == m.MAV_MISSION_ACCEPTED and mock.uploads_started == 2
 
@@ -383,6 +399,7 @@ def test_download_matches_upload_except_home(rover, gcs):
     items = waypoints(6) + [(6, 2, 178, 1, 1.5, -1, 0, 0, 0, 0), (7, 3, 16, 3, 0, 0, 0, x + 7, y - 7, 1.234)]
     assert upload(conn, items)[0].type == m.MAV_MISSION_ACCEPTED
     assert mock.mission_items[0].x == 0  # seq 0 is stored as uploaded...
+    booted_for(mock, mock.times.home_s)
     got = download(conn)
     assert len(got) == len(items)
     home = got[0]  # ...but reads back as home
@@ -414,6 +431,7 @@ def test_legacy_request_gets_float_item_like_ardupilot(rover, gcs):
     conn = gcs(mock)
     ready(mock)
     assert upload(conn, waypoints(3))[0].type == m.MAV_MISSION_ACCEPTED
+    assert recv(conn, "STATUSTEXT").text == "Flight plan received"  # just after the MISSION_ACK
     conn.mav.mission_request_send(1, 1, 1, 0)
     assert "use MISSION_REQUEST_INT" in recv(conn, "STATUSTEXT").text
     item = recv(conn, ["MISSION_ITEM", "MISSION_ITEM_INT"])
@@ -438,7 +456,8 @@ def test_float_mission_item_is_accepted(rover, gcs):
         assert recv(conn, ["MISSION_REQUEST", "STATUSTEXT"], cond=keep).seq == seq
         conn.mav.mission_item_send(1, 1, seq, 3, 16, 0, 1, 0, 0, 0, 0, HOME[0], HOME[1], 0)
     assert recv(conn, ["MISSION_ACK", "STATUSTEXT"], cond=keep).type == m.MAV_MISSION_ACCEPTED
-    assert texts == ["got MISSION_ITEM; GCS should send MISSION_ITEM_INT", "Flight plan received"]
+    assert texts == ["got MISSION_ITEM; GCS should send MISSION_ITEM_INT"]
+    assert recv(conn, "STATUSTEXT").text == "Flight plan received"  # after the ACK, as ArduPilot sends it
     assert abs(mock.mission_items[1].x - HOME[0] * 1e7) < 100  # float32 precision only
 
 
@@ -456,6 +475,7 @@ def test_clear_all_and_armed_in_auto(rover, gcs):
     conn = gcs(mock)
     ready(mock)
     assert upload(conn, waypoints(3))[0].type == m.MAV_MISSION_ACCEPTED
+    booted_for(mock, max(mock.times.prearm_s, mock.times.ekf_ready_s))  # armed, AUTO needs a position
     assert command(conn, m.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == m.MAV_RESULT_ACCEPTED
     assert command(conn, m.MAV_CMD_DO_SET_MODE, m.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 10).result \
         == m.MAV_RESULT_ACCEPTED
@@ -474,13 +494,20 @@ def test_clear_all_and_armed_in_auto(rover, gcs):
 
 
 def test_request_message_sends_the_heartbeat_at_once_and_fails_for_a_message_it_lacks(rover, gcs):
-    mock = rover(telemetry_hz=0.01)  # its only periodic heartbeat went out at boot, before we connected
+    mock = rover(init_seconds=5.0, first_heartbeat_s=60.0, gps_fix_s=5.0)  # no heartbeat of its own yet
     conn = gcs(mock)
     assert command(conn, m.MAV_CMD_REQUEST_MESSAGE, m.MAVLINK_MSG_ID_HEARTBEAT).result == m.MAV_RESULT_ACCEPTED
     hb = recv(conn, "HEARTBEAT", timeout=1.0)
     assert hb is not None and (hb.type, hb.autopilot) == (m.MAV_TYPE_GROUND_ROVER, m.MAV_AUTOPILOT_ARDUPILOTMEGA)
+    assert hb.custom_mode == vs.INITIALISING and hb.base_mode == 65 and hb.system_status == m.MAV_STATE_CALIBRATING
     assert command(conn, m.MAV_CMD_REQUEST_MESSAGE, m.MAVLINK_MSG_ID_AUTOPILOT_VERSION).result \
-        == m.MAV_RESULT_FAILED
+        == m.MAV_RESULT_ACCEPTED
+    version = recv(conn, "AUTOPILOT_VERSION", timeout=1.0)
+    assert version is not None and version.flight_sw_version >> 16 == 0x0407  # 4.7
+    # HOME_POSITION is known but there is no home before the fix: accepted, nothing sent
+    assert command(conn, m.MAV_CMD_REQUEST_MESSAGE, m.MAVLINK_MSG_ID_HOME_POSITION).result == m.MAV_RESULT_ACCEPTED
+    assert recv(conn, "HOME_POSITION", timeout=0.3) is None
+    assert command(conn, m.MAV_CMD_REQUEST_MESSAGE, 9999).result == m.MAV_RESULT_FAILED
 
 
 def test_armed_auto_option(rover, gcs):
@@ -490,6 +517,168 @@ def test_armed_auto_option(rover, gcs):
     assert hb.custom_mode == 10 and hb.base_mode & m.MAV_MODE_FLAG_SAFETY_ARMED
     conn.mav.mission_clear_all_send(1, 1, 0)
     assert recv(conn, "MISSION_ACK").type == m.MAV_MISSION_ERROR
+
+
+# --- boot, telemetry and commands as ArduRover 4.7 SITL does them ----------------------------------
+
+
+def test_boot_waits_for_the_first_connection_then_unsupported_then_no_space(rover, stack):
+    """On TCP SITL boots when a ground station connects; a mission request handled in its first moments
+    gets UNSUPPORTED (no protocol handler yet), then NO_SPACE "Only 0" until INITIALISING ends."""
+    mock = rover(init_seconds=1.0, mission_unsupported_s=0.3)
+    time.sleep(0.4)
+    assert not mock.booted and mock.mode == vs.INITIALISING and mock.boot_seconds == 0.0
+    conn = mavutil.mavlink_connection(mock.gcs_connection, source_system=255)
+    stack.callback(conn.close)
+    conn.mav.mission_count_send(1, 1, 5, 0)
+    first = recv(conn, ["MISSION_ACK", "STATUSTEXT"])
+    assert (first.get_type(), first.type) == ("MISSION_ACK", m.MAV_MISSION_UNSUPPORTED)
+    assert mock.booted and mock.boot_seconds < 0.3
+    booted_for(mock, 0.3)
+    conn.mav.mission_count_send(1, 1, 5, 0)
+    assert recv(conn, "MISSION_ACK").type == m.MAV_MISSION_NO_SPACE
+    assert recv(conn, "STATUSTEXT").text == "Only 0 items are supported"
+    hb = recv(conn, "HEARTBEAT")
+    assert hb.custom_mode == vs.INITIALISING  # the 0.4 s before connecting did not count
+    assert recv(conn, "HEARTBEAT", cond=lambda msg: msg.custom_mode != vs.INITIALISING).custom_mode == vs.MANUAL
+
+
+def test_udp_vehicle_boots_at_once(rover):
+    mock = rover(connection="udp:127.0.0.1:0")
+    assert mock.booted
+
+
+def test_telemetry_follows_the_boot_timeline(rover, gcs):
+    """Only HEARTBEAT while initialising; then SYS_STATUS, GPS_RAW_INT, EKF_STATUS_REPORT, ...; the GPS
+    fix, home (one HOME_POSITION), prearm and EKF position arrive in the measured order, each visible in
+    the bits and fields a readiness check reads."""
+    mock = rover(init_seconds=0.2, gps_fix_s=0.5, home_delay_s=0.1, prearm_s=0.7, ekf_ready_s=0.9, telemetry_hz=20.0)
+    conn = gcs(mock)
+    kinds = ["HEARTBEAT", "SYS_STATUS", "GPS_RAW_INT", "EKF_STATUS_REPORT", "HOME_POSITION", "GLOBAL_POSITION_INT",
+             "SYSTEM_TIME"]
+    got, deadline = [], time.monotonic() + 1.3
+    while (left := deadline - time.monotonic()) > 0:
+        msg = conn.recv_match(type=kinds, blocking=True, timeout=left)
+        if msg is not None:
+            got.append((mock.boot_seconds, msg))
+    first = {}
+    for t, msg in got:
+        first.setdefault(msg.get_type(), t)
+    assert first["SYS_STATUS"] >= 0.2 and first["HEARTBEAT"] < 0.2
+    gps = [(t, msg) for t, msg in got if msg.get_type() == "GPS_RAW_INT"]
+    before = [msg for t, msg in gps if msg.fix_type == 0]
+    after = [msg for t, msg in gps if msg.fix_type != 0]
+    assert before and after and all(t >= 0.5 for t, msg in gps if msg.fix_type != 0)
+    assert (before[0].lat, before[0].eph, before[0].satellites_visible) == (0, 65535, 0)
+    fix = after[0]
+    assert (fix.fix_type, fix.satellites_visible, fix.eph, fix.epv) == (m.GPS_FIX_TYPE_RTK_FIXED, 10, 121, 200)
+    assert fix.lat == round(HOME[0] * 1e7) and fix.time_usec >= 500_000
+    flags = [msg.flags for t, msg in got if msg.get_type() == "EKF_STATUS_REPORT"]
+    assert flags[0] == m.EKF_UNINITIALIZED and flags[-1] == vs.EKF_POSITION == 831
+    assert all(t >= 0.9 for t, msg in got if msg.get_type() == "EKF_STATUS_REPORT" and msg.flags & 16)
+    homes = [(t, msg) for t, msg in got if msg.get_type() == "HOME_POSITION"]
+    assert len(homes) == 1 and homes[0][0] >= 0.6 and homes[0][1].latitude == round(HOME[0] * 1e7)
+    status = [(t, msg) for t, msg in got if msg.get_type() == "SYS_STATUS"]
+    gps_bit, prearm_bit, ahrs_bit = m.MAV_SYS_STATUS_SENSOR_GPS, m.MAV_SYS_STATUS_PREARM_CHECK, m.MAV_SYS_STATUS_AHRS
+    for t, msg in status:
+        assert bool(msg.onboard_control_sensors_health & gps_bit) == (t >= 0.5)
+        assert bool(msg.onboard_control_sensors_health & prearm_bit) == (t >= 0.7)
+        assert bool(msg.onboard_control_sensors_health & ahrs_bit) == (t >= 0.9)
+    assert status[0][1].onboard_control_sensors_present == 322034703  # what SITL reports before the fix
+    positions = [msg for t, msg in got if msg.get_type() == "GLOBAL_POSITION_INT"]
+    assert positions[0].lat == 0 and positions[-1].lat == round(HOME[0] * 1e7)
+
+
+def test_home_item_reads_back_zeros_until_the_fix_has_set_the_home(rover, gcs):
+    mock = rover(gps_fix_s=0.5, home_delay_s=0.5)
+    conn = gcs(mock)
+    ready(mock)
+    assert upload(conn, waypoints(2))[0].type == m.MAV_MISSION_ACCEPTED
+    before = download(conn)[0]
+    assert (before.seq, before.frame, before.command, before.x, before.y, before.z) == (0, 0, 16, 0, 0, 0.0)
+    booted_for(mock, 0.6)
+    assert download(conn)[0].x == 0  # a fix, but no home yet
+    booted_for(mock, 1.0)
+    home = download(conn)[0]
+    assert (home.x, home.y, home.z) == (round(HOME[0] * 1e7), round(HOME[1] * 1e7), 250.0)
+
+
+def test_first_stream_rate_is_1_hz_and_set_message_interval_changes_it(rover, gcs):
+    mock = rover(telemetry_hz=1.0)
+    conn = gcs(mock)
+    ready(mock)
+    assert len(collect(conn, "GPS_RAW_INT", 1.5)) in (1, 2)
+    assert command(conn, m.MAV_CMD_SET_MESSAGE_INTERVAL, m.MAVLINK_MSG_ID_GPS_RAW_INT, 50_000).result \
+        == m.MAV_RESULT_ACCEPTED
+    assert len(collect(conn, "GPS_RAW_INT", 0.5)) >= 7  # 20 Hz
+    assert command(conn, m.MAV_CMD_SET_MESSAGE_INTERVAL, m.MAVLINK_MSG_ID_GPS_RAW_INT, -1).result \
+        == m.MAV_RESULT_ACCEPTED
+    collect(conn, "GPS_RAW_INT", 0.1)
+    assert collect(conn, "GPS_RAW_INT", 1.2) == []
+    assert command(conn, m.MAV_CMD_SET_MESSAGE_INTERVAL, 9999, 100_000).result == m.MAV_RESULT_FAILED
+
+
+def test_set_mode_message_gets_no_ack_but_a_heartbeat_at_once(rover, gcs):
+    mock = rover(telemetry_hz=0.2)
+    conn = gcs(mock)
+    ready(mock)
+    conn.mav.set_mode_send(1, m.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, vs.HOLD)
+    hb = recv(conn, ["HEARTBEAT", "COMMAND_ACK"], timeout=0.5, cond=lambda msg: msg.get_type() == "COMMAND_ACK"
+              or msg.custom_mode == vs.HOLD)
+    assert hb.get_type() == "HEARTBEAT"  # within 0.5 s although the stream is at 0.2 Hz
+    assert (hb.base_mode, hb.system_status) == (m.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, m.MAV_STATE_STANDBY)
+    assert recv(conn, "COMMAND_ACK", timeout=0.5) is None
+    conn.mav.set_mode_send(1, m.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, vs.AUTO)  # no mission
+    texts = [msg.text for msg in collect(conn, "STATUSTEXT", 0.3)]
+    assert texts == ["No Mission. Can't set AUTO.", "Flight mode change failed"] and mock.mode == vs.HOLD
+    older = rover(set_mode_ack=True)
+    conn2 = gcs(older)
+    ready(older)
+    conn2.mav.set_mode_send(1, m.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, vs.HOLD)
+    ack = recv(conn2, "COMMAND_ACK")
+    assert (ack.command, ack.result) == (m.MAVLINK_MSG_ID_SET_MODE, m.MAV_RESULT_ACCEPTED)
+
+
+def test_arming_fails_until_the_prearm_checks_pass(rover, gcs):
+    mock = rover(prearm_s=0.6)
+    conn = gcs(mock)
+    ready(mock)
+    assert command(conn, m.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == m.MAV_RESULT_FAILED
+    assert recv(conn, "STATUSTEXT").text == "Arm: Accels inconsistent" and not mock.armed
+    booted_for(mock, 0.6)
+    assert command(conn, m.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == m.MAV_RESULT_ACCEPTED
+    assert recv(conn, "STATUSTEXT").text == "Throttle armed"
+    hb = recv(conn, "HEARTBEAT")
+    assert hb.base_mode & m.MAV_MODE_FLAG_SAFETY_ARMED and hb.system_status == m.MAV_STATE_ACTIVE
+    assert command(conn, m.MAV_CMD_COMPONENT_ARM_DISARM, 0).result == m.MAV_RESULT_ACCEPTED
+    assert recv(conn, "STATUSTEXT").text == "Throttle disarmed" and not mock.armed
+
+
+def test_mission_changes_are_announced_like_ardupilot(rover, gcs):
+    """MIS_TOTAL is notified (index -1) as items are appended and when cleared, not for the home alone;
+    MISSION_CURRENT goes out when an upload completes; MISSION_CLEAR_ALL is acknowledged without a text."""
+    mock = rover(telemetry_hz=0.2)
+    conn = gcs(mock)
+    ready(mock)
+    conn.mav.mission_count_send(1, 1, 5, 0)
+    totals = []
+    while True:
+        msg = recv(conn, ["MISSION_REQUEST", "MISSION_ACK", "PARAM_VALUE"])
+        if msg.get_type() == "PARAM_VALUE":
+            assert (msg.param_id, msg.param_index) == ("MIS_TOTAL", 65535)
+            totals.append(msg.param_value)
+        elif msg.get_type() == "MISSION_ACK":
+            break
+        else:
+            send_item(conn, waypoints(5)[msg.seq])
+    current = recv(conn, "MISSION_CURRENT", timeout=0.5)
+    assert current is not None and (current.total, current.mission_state) == (4, m.MISSION_STATE_NOT_STARTED)
+    totals += [msg.param_value for msg in collect(conn, "PARAM_VALUE", 0.2)]
+    assert totals == [2, 3, 4, 5]
+    conn.mav.mission_clear_all_send(1, 1, 0)
+    assert recv(conn, "MISSION_ACK").type == m.MAV_MISSION_ACCEPTED
+    assert [v.param_value for v in collect(conn, "PARAM_VALUE", 0.2)] == [0]
+    assert recv(conn, "STATUSTEXT", timeout=0.3) is None
 
 
 # --- parameters and addressing --------------------------------------------------------------------
@@ -505,6 +694,8 @@ def test_param_read_and_set(rover, gcs):
     conn.mav.param_request_read_send(2, 1, b"", index)
     value = recv(conn, "PARAM_VALUE")
     assert (value.param_id, value.param_value, value.param_index, value.param_type) == ("WP_SPEED", 2.0, index, 9)
+    conn.mav.param_request_read_send(2, 1, b"WP_SPEED", -1)
+    assert recv(conn, "PARAM_VALUE").param_index == 65535  # a read by name is answered with index -1
     assert value.param_count == len(mock.params)
     conn.mav.param_set_send(2, 1, b"WP_SPEED", 3.25, m.MAV_PARAM_TYPE_REAL32)
     assert recv(conn, "PARAM_VALUE").param_value == 3.25
