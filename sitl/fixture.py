@@ -27,7 +27,8 @@ VEHICLE = {"wheelbase_m": 1.2, "max_steer_deg": 30, "max_steer_rate_deg_s": 45, 
            "working_width_m": 1.0, "max_accel_m_s2": 1.0}
 PLAN = {"speed_m_s": 2.0, "max_steer_deg": 12}
 # Mock options that only shorten what real SITL takes its own time for: dropped for real instances.
-_TIMING_OPTIONS = frozenset({"init_seconds", "gps_fix_s", "ekf_ready_s"})
+_TIMING_OPTIONS = frozenset({"init_seconds", "gps_fix_s", "ekf_ready_s", "prearm_s", "home_delay_s",
+                             "first_heartbeat_s", "mission_unsupported_s", "speedup"})
 _SITL_OPTIONS = frozenset({"home"})
 _READ_AHEAD = 5  # requests in flight while reading back; ArduPilot answers each one on its own
 

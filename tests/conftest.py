@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import os
+import socket
 
 import numpy as np
 import pytest
@@ -57,3 +58,36 @@ def fleet_n4() -> Fleet:
 @pytest.fixture
 def fleet_n8() -> Fleet:
     return shipped_fleet("paper-n8")
+
+
+def free_port(kind: int = socket.SOCK_STREAM) -> int:
+    """A loopback port nothing listens on now (TCP by default; socket.SOCK_DGRAM for UDP)."""
+    with socket.socket(socket.AF_INET, kind) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def received(items) -> list[tuple]:
+    """(seq, command, frame, x, y, param2) of mission items, for comparing what a vehicle took."""
+    return [(i.seq, i.command, i.frame, i.x, i.y, round(i.param2, 4)) for i in items]
+
+
+@pytest.fixture
+def mavsdk_autopilot():
+    """MAVSDK's MissionRawServer (an independent C++ MAVLink implementation) as an autopilot listening on
+    UDP: (sysid, port, [(result, received items) of every mission it took])."""
+    from mavsdk import ComponentType, Configuration, Mavsdk
+    from mavsdk.plugins.mission_raw_server import MissionRawServer
+
+    port = free_port(socket.SOCK_DGRAM)
+    cfg = Configuration.create_with_component_type(ComponentType.AUTOPILOT)
+    sdk = Mavsdk(cfg)
+    try:
+        sdk.add_any_connection(f"udpin://127.0.0.1:{port}")
+        server = MissionRawServer(sdk.server_component())
+        got: list = []
+        server.subscribe_incoming_mission(lambda result, plan, _: got.append(
+            (int(result), received(plan.mission_items))))
+        yield cfg.system_id, port, got
+    finally:
+        sdk.destroy()

@@ -8,6 +8,7 @@ from collections import Counter
 
 import pytest
 
+from conftest import free_port, received
 from missionkit.field import load_field
 from missionkit.fleet import Robot, Signing, load_fleet, parse_fleet
 from missionkit.link.fleet import ARDUPILOT_WINDOW, upload_fleet
@@ -52,22 +53,63 @@ def fleet_for(mocks, **plan) -> object:
     return parse_fleet(data, "<test>")
 
 
-def test_f3_with_eight_robots_uploads_and_verifies_concurrently():
-    mocks = start_mocks(8, init_seconds=0.2)
-    try:
-        p = plan(load_field("F3"), load_fleet("paper-n8"))
-        missions = {rm.robot: list(rm.missions[0].items) for rm in build_missions(p)}
-        fleet = p.fleet.with_robots([Robot(r.name, r.sysid, m.gcs_connection) for r, m in zip(p.fleet.robots, mocks)])
-        t = time.monotonic()
-        results = upload_fleet(fleet, missions, timeout=5)
-        elapsed = time.monotonic() - t
-    finally:
-        stop_all(mocks)
+def with_connections(fleet, pilots):
+    """The fleet's robots on the autopilots' connections and system ids."""
+    return fleet.with_robots([Robot(r.name, sysid, c)
+                              for r, sysid, c in zip(fleet.robots, pilots.sysids, pilots.connections)])
+
+
+def test_f3_with_eight_robots_uploads_and_verifies_concurrently(autopilots):
+    pilots = autopilots(8)
+    p = plan(load_field("F3"), load_fleet("paper-n8"))
+    missions = {rm.robot: list(rm.missions[0].items) for rm in build_missions(p)}
+    t = time.monotonic()
+    results = upload_fleet(with_connections(p.fleet, pilots), missions, timeout=10)
+    elapsed = time.monotonic() - t
     assert [r.result for r in results] == ["verified"] * 8, [r.error for r in results]
-    for r, m in zip(results, mocks):
+    for i, r in enumerate(results):
         assert r.items == len(missions[r.robot]) and r.error is None
-        assert stored(m)[1:] == sent(missions[r.robot])[1:]
+        assert pilots.stored_items(i)[1:] == sent(missions[r.robot])[1:]
     assert elapsed < 30
+
+
+def test_missions_split_at_the_vehicles_capacity_upload_part_by_part(autopilots):
+    """F3 for 4 robots needs two parts each at 655 items (ArduRover's capacity on 16 KB boards); the
+    unsplit mission is refused with that capacity named."""
+    pilots = autopilots(2)
+    p = plan(load_field("F3"), load_fleet("paper-n4"))
+    fleet = with_connections(p.fleet.with_robots(list(p.fleet.robots[:2])), pilots)
+    split = {rm.robot: rm.missions for rm in build_missions(p, max_items=655)[:2]}
+    assert all(len(parts) == 2 and all(len(m.items) <= 655 for m in parts) for parts in split.values())
+    for part in (0, 1):
+        missions = {robot: list(parts[part].items) for robot, parts in split.items()}
+        results = upload_fleet(fleet, missions, timeout=10)
+        assert [r.result for r in results] == ["verified", "verified"], [r.error for r in results]
+        for i, r in enumerate(results):
+            assert pilots.stored_items(i)[1:] == sent(missions[r.robot])[1:]
+    whole = {rm.robot: list(rm.missions[0].items) for rm in build_missions(p, max_items=100_000)[:2]}
+    assert all(len(m) > 655 for m in whole.values())
+    results = upload_fleet(fleet, whole, timeout=10)
+    for r in results:
+        assert r.result == "failed" and "no space" in r.error and "at most 655 items" in r.error, r.error
+
+
+def test_an_upload_started_while_initialising_waits_and_verifies(autopilots):
+    from pymavlink import mavutil
+
+    pilots = autopilots(2, booted=False)
+    conn = mavutil.mavlink_connection(pilots.connections[0], source_system=250)
+    try:
+        conn.mav.command_long_send(1, 1, mavutil.mavlink.MAV_CMD_REQUEST_MESSAGE, 0,
+                                   mavutil.mavlink.MAVLINK_MSG_ID_HEARTBEAT, 0, 0, 0, 0, 0, 0)
+        hb = conn.recv_match(type="HEARTBEAT", blocking=True, timeout=5)
+    finally:
+        conn.close()
+    assert hb is not None and hb.custom_mode == 16, "the vehicle should still be INITIALISING"
+    mission = items(40)
+    results = upload_fleet(parse_fleet(pilots.fleet_dict(), "<test>"), {"r1": mission, "r2": mission}, timeout=10)
+    assert [r.result for r in results] == ["verified", "verified"], [r.error for r in results]
+    assert pilots.stored_items(0)[1:] == sent(mission)[1:]
 
 
 @pytest.mark.parametrize("request_int", [False, True])
@@ -125,25 +167,26 @@ def test_denied_while_another_ground_station_uploads():
     assert r2.result == "verified"
 
 
-def test_silent_vehicle_is_named_and_the_others_succeed():
-    silent = MockRover("tcp:127.0.0.1:0", sysid=1, loss_out=1.0).start()
-    good = MockRover("tcp:127.0.0.1:0", sysid=2, init_seconds=0.1).start()
-    try:
-        r1, r2 = upload_fleet(fleet_for([silent, good]), {"r1": items(20), "r2": items(20)}, timeout=1.5)
-    finally:
-        stop_all([silent, good])
+def test_silent_vehicle_is_named_and_the_others_succeed(autopilots):
+    pilots = autopilots(3, silent=[0], init_seconds=0.2)
+    fleet = parse_fleet(pilots.fleet_dict(), "<test>")
+    r1, r2, r3 = upload_fleet(fleet, {r.name: items(20) for r in fleet.robots}, timeout=3)
     assert r1.result == "failed"
-    assert "no HEARTBEAT" in r1.error and "sysid 1" in r1.error and silent.gcs_connection in r1.error
-    assert r2.result == "verified"
+    assert "no HEARTBEAT" in r1.error and "sysid 1" in r1.error and pilots.connections[0] in r1.error
+    assert r2.result == r3.result == "verified", (r2.error, r3.error)
 
 
-def test_reboot_mid_upload_is_reported_never_counted():
-    mocks = [MockRover("tcp:127.0.0.1:0", sysid=1, init_seconds=0.1, reboot_after_items=40).start()]
+def test_reboot_mid_upload_is_never_counted_and_is_uploaded_again():
+    mocks = [MockRover("tcp:127.0.0.1:0", sysid=1, init_seconds=0.1, reboot_after_items=40).start() for _ in (1, 2)]
     try:
-        [res] = upload_fleet(fleet_for(mocks), {"r1": items(120)}, timeout=5)
+        [once] = upload_fleet(fleet_for(mocks[:1]), {"r1": items(120)}, timeout=5, retries=0)
+        [again] = upload_fleet(fleet_for(mocks[1:]), {"r1": items(120)}, timeout=5)
+        held = stored(mocks[1])
     finally:
         stop_all(mocks)
-    assert res.result == "failed" and res.error
+    assert once.result == "failed" and once.error and once.attempts == 1
+    assert again.result == "verified" and again.attempts == 2, again.error
+    assert held[1:] == sent(items(120))[1:]
 
 
 def test_vehicle_armed_in_auto_is_refused_unless_forced():
@@ -157,15 +200,14 @@ def test_vehicle_armed_in_auto_is_refused_unless_forced():
     assert forced.result == "verified"
 
 
-def test_parameters_are_set_and_confirmed_and_unknown_ones_named():
-    mocks = start_mocks(1, init_seconds=0.1)
-    try:
-        [ok] = upload_fleet(fleet_for(mocks), {"r1": items(10)}, params={"PSC_POS_P": 1.0, "WP_SPEED": 2.0}, timeout=3)
-        assert mocks[0].params["PSC_POS_P"] == pytest.approx(1.0)
-        [bad] = upload_fleet(fleet_for(mocks), {"r1": items(10)}, params={"NO_SUCH_PARAM": 1.0}, timeout=3)
-    finally:
-        stop_all(mocks)
-    assert ok.result == "verified"
+def test_parameters_are_set_and_confirmed_and_unknown_ones_named(autopilots):
+    pilots = autopilots(1)
+    fleet = parse_fleet(pilots.fleet_dict(), "<test>")
+    [ok] = upload_fleet(fleet, {"r1": items(10)}, params={"PSC_POS_P": 1.0, "WP_SPEED": 2.0}, timeout=5)
+    assert ok.result == "verified", ok.error
+    assert pilots.param(0, "PSC_POS_P") == pytest.approx(1.0)
+    assert pilots.param(0, "WP_SPEED") == pytest.approx(2.0)
+    [bad] = upload_fleet(fleet, {"r1": items(10)}, params={"NO_SUCH_PARAM": 1.0}, timeout=5)
     assert bad.result == "failed" and "NO_SUCH_PARAM" in bad.error
 
 
@@ -205,18 +247,9 @@ def test_vehicles_calling_one_listening_ground_station_port():
 
 
 def test_upload_cli_main_job_with_sitl(capsys, tmp_path):
-    import socket
-
     from missionkit.cli import main
 
-    def free() -> int:
-        s = socket.socket()
-        s.bind(("127.0.0.1", 0))
-        port = s.getsockname()[1]
-        s.close()
-        return port
-
-    data = fleet_dict([f"tcp:127.0.0.1:{free()}" for _ in range(3)])
+    data = fleet_dict([f"tcp:127.0.0.1:{free_port()}" for _ in range(3)])
     data["plan"]["max_steer_deg"] = 21
     path = tmp_path / "fleet.json.yaml"
     import yaml
@@ -226,40 +259,21 @@ def test_upload_cli_main_job_with_sitl(capsys, tmp_path):
     out = json.loads(capsys.readouterr().out)
     assert code == 0
     assert [r["result"] for r in out] == ["verified"] * 3
-    assert set(out[0]) == {"robot", "sysid", "items", "result", "error", "seconds"}
+    assert set(out[0]) == {"robot", "sysid", "items", "result", "error", "seconds", "attempts"}
 
 
-def test_an_independent_autopilot_receives_the_upload_exactly():
+def test_an_independent_autopilot_receives_the_upload_exactly(mavsdk_autopilot):
     """MAVSDK's MissionRawServer (a C++ MAVLink implementation, configured as an autopilot)."""
-    import socket
-
-    from mavsdk import ComponentType, Configuration, Mavsdk
-    from mavsdk.plugins.mission_raw_server import MissionRawServer
-
-    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    s.bind(("127.0.0.1", 0))
-    port = s.getsockname()[1]
-    s.close()
-    cfg = Configuration.create_with_component_type(ComponentType.AUTOPILOT)
-    sdk = Mavsdk(cfg)
-    try:
-        sdk.add_any_connection(f"udpin://127.0.0.1:{port}")
-        server = MissionRawServer(sdk.server_component())
-        got = []
-        server.subscribe_incoming_mission(lambda result, plan, _: got.append((result, plan)))
-        data = fleet_dict([f"udpout:127.0.0.1:{port}"])
-        data["robots"][0]["sysid"] = cfg.system_id
-        mission = items(120)
-        [res] = upload_fleet(parse_fleet(data, "<mavsdk>"), {"r1": mission}, timeout=5, any_vehicle=True)
-        deadline = time.monotonic() + 3
-        while not got and time.monotonic() < deadline:
-            time.sleep(0.05)
-    finally:
-        sdk.destroy()
+    sysid, port, got = mavsdk_autopilot
+    data = fleet_dict([f"udpout:127.0.0.1:{port}"])
+    data["robots"][0]["sysid"] = sysid
+    mission = items(120)
+    [res] = upload_fleet(parse_fleet(data, "<mavsdk>"), {"r1": mission}, timeout=5, any_vehicle=True)
+    deadline = time.monotonic() + 3
+    while not got and time.monotonic() < deadline:
+        time.sleep(0.05)
     assert res.result == "verified", res.error
-    assert len(got) == 1 and int(got[0][0]) == 1  # MissionRawServerResult.SUCCESS
-    received = [(i.seq, i.command, i.frame, i.x, i.y, round(i.param2, 4)) for i in got[0][1].mission_items]
-    assert received == [(i.seq, i.command, i.frame, i.x, i.y, round(i.param2, 4)) for i in mission]
+    assert got == [(1, received(mission))]  # MissionRawServerResult.SUCCESS
 
 
 def test_signed_upload_succeeds_and_unsigned_traffic_is_ignored(monkeypatch):
@@ -406,9 +420,11 @@ def test_upload_cli_window_1_goes_one_item_at_a_time(capsys, tmp_path, monkeypat
     monkeypatch.setattr(link_fleet, "Upload", spy)
     fleet = _cli_fleet(tmp_path, n=2)
     out = tmp_path / "out"
-    assert main(["export", "--field", "F5", "--fleet", str(fleet), "--out", str(out), "--format", "waypoints"]) == 0
+    assert main(["export", "--field", "F5", "--fleet", str(fleet), "--out", str(out), "--format", "waypoints",
+                 "--max-items", "100"]) == 0  # one item per 20 ms scheduler loop each way: keep it short
     capsys.readouterr()
-    code = main(["upload", "--missions", str(out), "--fleet", str(fleet), "--sitl", "--json", "--window", "1"])
+    code = main(["upload", "--missions", str(out), "--fleet", str(fleet), "--sitl", "--json", "--window", "1",
+                 "--part", "1"])
     res = json.loads(capsys.readouterr().out)
     assert code == 0 and [r["result"] for r in res] == ["verified"] * 2
     assert windows == [1, 1]

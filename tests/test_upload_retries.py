@@ -17,6 +17,7 @@ import pytest
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import ardupilotmega as mav  # noqa: E402
 
+from conftest import free_port, received  # noqa: E402
 from missionkit.fleet import Signing, parse_fleet  # noqa: E402
 from missionkit.link.fleet import upload_fleet  # noqa: E402
 from missionkit.link.transfer import LOCKSTEP_PATIENCE_S, LOCKSTEP_PROBES, Download, Upload  # noqa: E402
@@ -48,15 +49,6 @@ def fleet_on(*connections: str, sysids: list[int] | None = None):
     for robot, sysid in zip(data["robots"], sysids or []):
         robot["sysid"] = sysid
     return parse_fleet(data, "<test>")
-
-
-def closed_port() -> int:
-    """A TCP port nothing listens on (connecting is refused)."""
-    s = socket.socket()
-    s.bind(("127.0.0.1", 0))
-    port = s.getsockname()[1]
-    s.close()
-    return port
 
 
 Rule = Callable[[str, object, float], object]
@@ -329,7 +321,7 @@ def test_a_wrong_signing_key_is_named_and_not_retried(monkeypatch):
 
 def test_eight_absent_vehicles_cost_one_timeout_and_a_live_one_still_verifies():
     live = MockRover("tcp:127.0.0.1:0", sysid=9, **FAST).start()
-    absent = [f"tcp:127.0.0.1:{closed_port()}" for _ in range(8)]
+    absent = [f"tcp:127.0.0.1:{free_port()}" for _ in range(8)]
     try:
         fleet = fleet_on(*absent, live.gcs_connection, sysids=list(range(1, 10)))
         t = time.monotonic()
@@ -355,7 +347,7 @@ def test_upload_cli_json_has_attempts_and_names_an_absent_robot(capsys, tmp_path
 
     live = MockRover("tcp:127.0.0.1:0", sysid=2, reboot_after_items=20, reboot_seconds=0.3, **FAST).start()
     try:
-        data = fleet_dict([f"tcp:127.0.0.1:{closed_port()}", live.gcs_connection])
+        data = fleet_dict([f"tcp:127.0.0.1:{free_port()}", live.gcs_connection])
         data["plan"]["max_steer_deg"] = 21
         fleet = tmp_path / "fleet.yaml"
         fleet.write_text(yaml.safe_dump(data))
@@ -426,29 +418,6 @@ def test_lockstep_read_back_asks_for_the_item_before_when_a_request_stays_unansw
 
 # --- an independent autopilot through a lossy link -------------------------------------------------------
 
-@pytest.fixture
-def mavsdk_autopilot():
-    """MAVSDK's MissionRawServer as an autopilot listening on UDP: (sysid, port, missions it took)."""
-    from mavsdk import ComponentType, Configuration, Mavsdk
-    from mavsdk.plugins.mission_raw_server import MissionRawServer
-
-    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    s.bind(("127.0.0.1", 0))
-    port = s.getsockname()[1]
-    s.close()
-    cfg = Configuration.create_with_component_type(ComponentType.AUTOPILOT)
-    sdk = Mavsdk(cfg)
-    try:
-        sdk.add_any_connection(f"udpin://127.0.0.1:{port}")
-        server = MissionRawServer(sdk.server_component())
-        got: list = []
-        server.subscribe_incoming_mission(lambda result, plan, _: got.append(
-            (int(result), [(i.seq, i.command, i.x, i.y, round(i.param2, 4)) for i in plan.mission_items])))
-        yield cfg.system_id, port, got
-    finally:
-        sdk.destroy()
-
-
 def test_mavsdk_through_a_lossy_link_ends_verified(mavsdk_autopilot):
     """10 % loss each way, 5 % duplicates and 5 % reordering (seeded) to MAVSDK's server."""
     sysid, port, got = mavsdk_autopilot
@@ -458,7 +427,7 @@ def test_mavsdk_through_a_lossy_link_ends_verified(mavsdk_autopilot):
         [res] = upload_fleet(fleet_on(relay.connection, sysids=[sysid]), {"r1": mission}, timeout=5,
                              any_vehicle=True)
     assert res.result == "verified", res.error
-    assert got and got[-1] == (1, [(i.seq, i.command, i.x, i.y, round(i.param2, 4)) for i in mission])
+    assert got and got[-1] == (1, received(mission))
 
 
 def test_mavsdk_that_gave_up_a_transfer_gets_a_second_attempt(mavsdk_autopilot):
