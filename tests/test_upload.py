@@ -515,3 +515,21 @@ def test_a_windowed_upload_moves_up_to_window_items_per_loop():
     assert res.result == "verified", res.error
     assert max(per.values()) >= 3 and len(per) <= 40
     assert stored(mock)[1:] == sent(mission)[1:]
+
+
+def test_sitl_mocks_stand_at_each_robots_first_waypoint_with_the_fleets_limits():
+    import dataclasses
+    import math
+
+    from missionkit.link.upload import mocks_for
+    from missionkit.mission.start import mission_start
+
+    fleet = load_fleet("paper-n3").with_robots([Robot(f"r{i}", i, f"tcp:127.0.0.1:{free_port()}") for i in (1, 2, 3)])
+    fleet = dataclasses.replace(fleet, vehicle=dataclasses.replace(fleet.vehicle, wheelbase_m=2.5))
+    missions = {rm.robot: list(rm.missions[0].items) for rm in build_missions(plan(load_field("F5"), fleet))}
+    with mocks_for(fleet, missions) as mocks:
+        for mock, robot in zip(mocks, fleet.robots):
+            start = mission_start(missions[robot.name])
+            assert mock.home_position[:2] == (start.lat, start.lon)
+            assert math.degrees(mock.truth.yaw) % 360 == pytest.approx(start.heading_deg, abs=0.01)
+            assert mock.model.wheelbase_m == 2.5

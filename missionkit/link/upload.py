@@ -116,9 +116,11 @@ def _mock_endpoint(connection: str) -> str:
 
 
 @contextmanager
-def mocks_for(fleet: Fleet, **options) -> Iterator[list]:
+def mocks_for(fleet: Fleet, missions: dict[str, list[MissionItem]] | None = None, **options) -> Iterator[list]:
     """One mock ArduPilot Rover per robot on the robot's own connection (robots sharing a connection
-    share one endpoint, distinct sysids), stopped on exit."""
+    share one endpoint, distinct sysids), driving with the fleet file's vehicle limits and, given the
+    missions, standing at each robot's first waypoint facing its first leg; stopped on exit."""
+    from missionkit.mission.start import mission_start
     from sitl.mock import MockRover
     from sitl.transport import Hub
 
@@ -133,7 +135,11 @@ def mocks_for(fleet: Fleet, **options) -> Iterator[list]:
                     hubs[endpoint] = Hub(endpoint, key)
                 except OSError as e:
                     raise InputError(f"{r.connection}: cannot serve a mock for {r.name} there: {e.strerror or e}") from None
-            mocks.append(MockRover(sysid=r.sysid, hub=hubs[endpoint], **options).start())
+            mission = (missions or {}).get(r.name)
+            start = mission_start(mission) if mission and any(i.is_nav for i in mission) else None
+            place = {} if start is None else {"home": (start.lat, start.lon, 0.0), "heading_deg": start.heading_deg}
+            mocks.append(MockRover(sysid=r.sysid, hub=hubs[endpoint], vehicle=fleet.vehicle, **place,
+                                   **options).start())
         yield mocks
     finally:
         for m in reversed(mocks):
@@ -169,7 +175,7 @@ def upload_missions(fleet: Fleet, missions: dict[str, list[MissionItem]], timeou
 
     if not sitl:
         return go()
-    with mocks_for(fleet):
+    with mocks_for(fleet, missions):
         return go()
 
 
