@@ -92,8 +92,18 @@ class SitlFleet:
         return [i.connection for i in self.instances]
 
     def stop(self) -> None:
-        """Terminate every instance by PID (kill after 5 s) and remove their working directories."""
+        """Terminate every instance by PID (kill after 5 s) and remove their working directories; a second
+        Ctrl-C or SIGTERM meanwhile waits until that is done."""
         instances, self.instances = self.instances, []
+        if not instances:
+            return
+        held = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
+        try:
+            self._stop(instances)
+        finally:
+            signal.pthread_sigmask(signal.SIG_SETMASK, held)
+
+    def _stop(self, instances: list[SitlInstance]) -> None:
         for inst in instances:
             if inst.process.poll() is None:
                 inst.process.send_signal(signal.SIGCONT)  # a test may have stopped it to make it silent
@@ -348,6 +358,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--speedup", type=float, default=1.0, help="simulation speed-up (shortens the wait)")
     parser.add_argument("--no-wait-ready", action="store_true", help="do not wait for GPS fix and EKF position")
     parser.add_argument("--timeout", type=float, default=120.0, help="seconds to wait for all instances")
+    parser.add_argument("--keep-logs", action="store_true", help="keep each instance's working directory "
+                        "(sitl.log, eeprom.bin, logs/) after stopping")
     args = parser.parse_args(argv)
     from missionkit.errors import InputError
     try:
@@ -365,7 +377,8 @@ def main(argv: list[str] | None = None) -> int:
                           homes=[_parse_home(args.home) if args.home else DEFAULT_HOME] * n)
         signal.signal(signal.SIGTERM, lambda *_: sys.exit(1))
         fleet = launch(binary=args.binary, defaults=args.defaults, params=[Path(p) for p in args.params],
-                       speedup=args.speedup, wait_ready=not args.no_wait_ready, timeout_s=args.timeout, **kwargs)
+                       speedup=args.speedup, wait_ready=not args.no_wait_ready, timeout_s=args.timeout,
+                       keep_workdirs=args.keep_logs, **kwargs)
     except (SitlError, InputError, ValueError) as exc:
         print(f"launch_sitl: {exc}", file=sys.stderr)
         return 2 if isinstance(exc, (SitlNotFound, InputError, ValueError)) else 1
@@ -375,7 +388,7 @@ def main(argv: list[str] | None = None) -> int:
         for inst in fleet.instances:
             lat, lon, _, hdg = inst.home
             print(f"sysid {inst.sysid}: {inst.connection} (instance {inst.index}, home {lat:.7f},{lon:.7f} "
-                  f"heading {hdg:.1f}, pid {inst.process.pid})", flush=True)
+                  f"heading {hdg:.1f}, log {inst.log}, pid {inst.process.pid})", flush=True)
         try:
             while all(i.process.poll() is None for i in fleet.instances):
                 time.sleep(0.5)

@@ -53,7 +53,7 @@ def fake_ardurover(directory: Path, name: str = "ardurover") -> Path:
         open("args.txt", "w").write(" ".join(sys.argv[1:]))
         from sitl.mock import MockRover
         m = MockRover(f"tcp:127.0.0.1:{{5760 + 10 * a.I}}", sysid=sysid, home=(lat, lon, alt), init_seconds=0.2).start()
-        signal.signal(signal.SIGTERM, lambda *_: sys.exit(0))
+        signal.signal(signal.SIGTERM, lambda *_: (time.sleep(0.3), sys.exit(0)))  # a moment to shut down
         while True:
             time.sleep(1)
         """))
@@ -193,16 +193,23 @@ def test_an_instance_that_dies_at_start_stops_the_others(tmp_path, monkeypatch):
     assert len(procs) == 3 and all(p.poll() is not None for p in procs)
 
 
-def test_the_command_stops_every_instance_on_sigterm(tmp_path):
+@pytest.mark.parametrize("signals", [1, 2])
+def test_the_command_stops_every_instance_on_sigterm_and_removes_their_directories(tmp_path, signals):
+    """One SIGTERM, or two in a row (as `pkill -f` sends to both `timeout` and the launcher)."""
     binary = fake_ardurover(tmp_path)
     proc = subprocess.Popen([sys.executable, "-m", "sitl.launch_sitl", "-n", "2", "--binary", str(binary),
-                             "--first-instance", str(FIRST + 5), "--no-wait-ready"], cwd=ROOT,
+                             "--first-instance", str(FIRST + 5 + 2 * signals), "--no-wait-ready"], cwd=ROOT,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     lines = [proc.stdout.readline() for _ in range(2)]
     assert [line.split(":")[0] for line in lines] == ["sysid 1", "sysid 2"], lines
     pids = [int(line.rsplit("pid ", 1)[1].rstrip(")\n")) for line in lines]
-    proc.send_signal(signal.SIGTERM)
+    workdirs = [Path(line.split("log ", 1)[1].split(",")[0]).parent for line in lines]
+    assert all(d.is_dir() for d in workdirs)
+    for _ in range(signals):
+        proc.send_signal(signal.SIGTERM)
+        time.sleep(0.1)  # the second lands while the first one's clean-up waits for the instances
     proc.wait(timeout=15)
+    assert not any(d.exists() for d in workdirs)
     deadline = time.monotonic() + 5
     while any(_alive(p) for p in pids) and time.monotonic() < deadline:
         time.sleep(0.05)
