@@ -187,6 +187,105 @@ def cmd_sitl(args: argparse.Namespace) -> int:
     return 0
 
 
+def _limit(name: str):
+    def parse(text: str) -> float:
+        if text.strip().lower() == "off":
+            return math.inf
+        try:
+            v = float(text)
+        except ValueError:
+            v = math.nan
+        if not (v > 0 and math.isfinite(v)):
+            raise argparse.ArgumentTypeError(f"a distance in metres > 0, or off; got {text!r}")
+        return v
+    parse.__name__ = name
+    return parse
+
+
+def _status_table(rows: list[dict]) -> None:
+    """The live table, redrawn in place on the terminal."""
+    head = f"{'robot':<8}{'part':>5}{'progress (m)':>20}{'speed':>7}{'xte (m)':>9}{'lag (s)':>9}{'form. (m)':>10}  mode"
+    lines = [f"fleet clock {rows[0]['clock_s']:8.1f} s", head]
+    for r in rows:
+        lines.append(f"{r['robot']:<8}{r['part']:>5}{r['progress_m']:>10.1f} / {r['of_m']:<7.0f}{r['speed_m_s']:>7.2f}"
+                     f"{r['cross_track_m']:>9.2f}{r['lag_s']:>9.2f}{r['formation_error_m']:>10.2f}  {r['mode']}")
+    sys.stderr.write("\x1b[s" + "\n".join(f"\x1b[2K{line}" for line in lines) + "\x1b[u")
+    sys.stderr.flush()
+
+
+def cmd_drive(args: argparse.Namespace) -> int:
+    from missionkit.link.drive import DriveOptions, DriveState, drive
+    from missionkit.link.transfer import compare
+    from missionkit.link.upload import load_mission_dir, load_params, mission_items, mocks_for
+
+    for name in ("timeout", "rate"):
+        v = getattr(args, name)
+        if not (v > 0 and math.isfinite(v)):
+            raise InputError(f"--{name}: must be a positive number, got {v}")
+    if args.speedup is not None and not args.sitl:
+        raise InputError("--speedup: applies to the mocks of --sitl only")
+    if args.stop_after is not None and not args.stop_after > 0:
+        raise InputError(f"--stop-after: a number of vehicle seconds > 0, got {args.stop_after}")
+    params = load_params(args.params) if args.params else {}
+    result_plan = _plan_from_args(args)
+    if args.missions is not None:
+        planned = mission_items(result_plan, 1, args.max_items)
+        for name, items in load_mission_dir(result_plan.fleet, args.missions, 1).items():
+            diff = compare(planned[name], items)
+            if diff is not None:
+                raise InputError(f"{args.missions}: {name}'s mission is not this plan's ({diff}); export it "
+                                 "again, or drive without --missions")
+    state_file = Path(args.state)
+    resume = None
+    if args.resume:
+        if not state_file.is_file():
+            raise InputError(f"{state_file}: no stopped drive to resume (give --state FILE)")
+        resume = DriveState.from_json(state_file.read_text(), str(state_file))
+    options = DriveOptions(command=args.command, rate_hz=args.rate, formation_limit_m=args.formation_limit,
+                           separation_limit_m=args.separation_limit, force=args.force, timeout_s=args.timeout,
+                           params=params, max_items=args.max_items, limit_s=args.stop_after)
+    live = sys.stderr.isatty() and not args.json
+    say = (lambda line: print(line, file=sys.stderr, flush=True))
+
+    def go():
+        return drive(result_plan, options, resume=resume, status=_status_table if live else None, say=say)
+
+    if args.sitl:
+        mock_options = {"speedup": args.speedup} if args.speedup else {}
+        with mocks_for(result_plan.fleet, mission_items(result_plan, 1, args.max_items), **mock_options):
+            outcome = go()
+    else:
+        outcome = go()
+    if live:
+        sys.stderr.write("\n" * (len(result_plan.fleet.robots) + 2))
+    if args.log is not None:
+        out = Path(args.log)
+        if outcome.log is not None:
+            for i, name in enumerate(outcome.log.names):
+                write_atomic(out / f"{name}.csv", outcome.log.csv_text(i))
+        write_atomic(out / "summary.json", json.dumps(outcome.summary, indent=2) + "\n")
+    if outcome.state is not None:
+        write_atomic(state_file, outcome.state.to_json())
+    elif outcome.result == "completed" and state_file.is_file():
+        state_file.unlink()
+    if args.json:
+        print(json.dumps(outcome.summary, indent=2))
+    else:
+        s = outcome.summary
+        fe = s.get("formation_error_m", {})
+        print(f"{outcome.result}" + (f": {outcome.reason}" if outcome.reason else ""))
+        for r in s.get("robots", []):
+            x = r.get("cross_track_m", {})
+            print(f"  {r['name']} (sysid {r['sysid']}): {'completed' if r['completed'] else 'not completed'}"
+                  + (f", cross-track p95 {x['p95']:.2f} m, max {x['max']:.2f} m" if x else ""))
+        if fe:
+            print(f"  formation error p95 {fe['p95']:.2f} m, max {fe['max']:.2f} m; closest approach "
+                  f"{s['min_separation_m']} m; {s['duration_s']:.0f} s driven for {s['planned_duration_s']:.0f} s planned")
+        if outcome.state is not None:
+            print(f"  where each robot stopped is in {state_file}: missionkit drive ... --resume --state {state_file}")
+    return 0 if outcome.result == "completed" else EXIT_FAILED
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="missionkit", description=__doc__)
     sub = p.add_subparsers(dest="command", required=True)
@@ -258,6 +357,34 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--loop-hz", type=float, default=50.0, help="scheduler loops a second that handle received "
                    "messages (default 50, ArduRover 4.7 SITL's SCHED_LOOP_RATE; 0: each message at once)")
     s.set_defaults(func=cmd_sitl)
+
+    s = sub.add_parser("drive", help="drive the fleet: preflight, start together, keep the formation, stop safely")
+    s.add_argument("--field", required=True, help="built-in field id (F1..F6) or a GeoJSON/KML file")
+    s.add_argument("--fleet", required=True, help="fleet file (path, or a shipped name such as paper-n8)")
+    s.add_argument("--missions", metavar="DIR", help="exported missions that must be this plan's (checked first)")
+    s.add_argument("--params", metavar="FILE", help="ArduPilot .parm file set on every robot before driving")
+    s.add_argument("--command", choices=("guided", "auto"), default="guided",
+                   help="guided (default): velocity targets from the plan at one fleet clock, formation kept; "
+                        "auto: the uploaded missions in AUTO, watched but not corrected (open loop)")
+    s.add_argument("--rate", type=float, default=10.0, help="control steps a vehicle second (default 10)")
+    s.add_argument("--formation-limit", type=_limit("formation"), metavar="M|off",
+                   help="stop every robot when a formation error passes M metres (default d/2)")
+    s.add_argument("--separation-limit", type=_limit("separation"), metavar="M|off",
+                   help="stop every robot when two come closer than M metres (default d/2)")
+    s.add_argument("--stop-after", type=float, metavar="S", help="stop the fleet after S vehicle seconds")
+    s.add_argument("--force", action="store_true", help="drive robots that are armed already")
+    s.add_argument("--timeout", type=float, default=10.0, help="seconds to wait for each vehicle's HEARTBEAT")
+    s.add_argument("--max-items", type=int, metavar="N", help="mission items per upload (overrides plan.max_mission_items)")
+    s.add_argument("--log", metavar="DIR", help="write one CSV per robot and summary.json to DIR")
+    s.add_argument("--state", default="missionkit-drive.json", metavar="FILE",
+                   help="where a stopped drive records where it stopped (default missionkit-drive.json)")
+    s.add_argument("--resume", action="store_true", help="restart every robot together from where --state says")
+    s.add_argument("--sitl", action="store_true", help="drive mock ArduPilot Rovers started on the robots' connections")
+    s.add_argument("--speedup", type=float, help="with --sitl: the mocks' vehicle seconds per wall second")
+    s.add_argument("--json", action="store_true", help="print the summary as JSON")
+    s.add_argument("--crs", help="metric CRS to plan in")
+    s.add_argument("--headland", type=float, metavar="M", help="headland depth in metres")
+    s.set_defaults(func=cmd_drive)
 
     s = sub.add_parser("show", help="summarise a .waypoints or .plan mission file")
     s.add_argument("file", help="a Mission Planner .waypoints or QGroundControl .plan file")

@@ -81,12 +81,14 @@ class RobotJob:
 
     def __init__(self, robot: Robot, items: list[MissionItem], params: dict[str, float], timeout: float,
                  any_vehicle: bool, force: bool, progress: Progress | None, now: float,
-                 window: int = ARDUPILOT_WINDOW, retries: int = RETRIES, signed: bool = False):
+                 window: int = ARDUPILOT_WINDOW, retries: int = RETRIES, signed: bool = False,
+                 check_only: bool = False):
         if window < 1:
             raise ValueError(f"window must be >= 1, got {window}")
         if retries < 0:
             raise ValueError(f"retries must be >= 0, got {retries}")
         self.robot = robot
+        self.check_only = check_only
         self.window = window
         self.retries = retries
         self.signed = signed
@@ -237,6 +239,10 @@ class RobotJob:
         return self._next_param(now)
 
     def _start_upload(self, now: float) -> list:
+        if self.check_only:
+            self.phase = "verify"
+            self.machine = Download(self.robot.sysid, self.component, gcs_system=GCS_SYSTEM, window=self._window())
+            return self.machine.start(now)
         self.phase = "upload"
         self.machine = Upload(self.items, self.robot.sysid, self.component, gcs_system=GCS_SYSTEM,
                               window=self._window())
@@ -268,6 +274,10 @@ class RobotJob:
             note = f" (upload: {self.upload_note})" if self.upload_note else ""
             return self._retry(now, f"{self._where()}: read-back failed: {m.outcome.message}{note}")
         diff = compare(self.items, m.outcome.items)
+        if self.check_only:
+            self.finished, self.phase = now, "matches" if diff is None else "differs"
+            self.error = None if diff is None else diff
+            return []
         if diff is not None:
             return self._retry(now, f"{self._where()}: read-back does not match: {diff}")
         self.finished, self.phase = now, "verified"
@@ -338,8 +348,11 @@ class RobotJob:
             self._give_up(now, f"{self._where()}: gave up after {now - self.started:.0f} s", "out of time")
 
     def result(self) -> RobotResult:
-        ok = self.phase == "verified"
         end = self.finished if self.finished is not None else time.monotonic()
+        if self.check_only and self.phase in ("matches", "differs"):
+            return RobotResult(self.robot.name, self.robot.sysid, len(self.items), self.phase, self.error,
+                               end - self.started, self.attempts)
+        ok = self.phase == "verified"
         return RobotResult(self.robot.name, self.robot.sysid, len(self.items), "verified" if ok else "failed",
                            None if ok else (self.error or "did not finish"), end - self.started, self.attempts)
 
@@ -642,15 +655,18 @@ def run_links(links: list[Link], stop_at: float) -> None:
 def upload_fleet(fleet: Fleet, missions: dict[str, list[MissionItem]], timeout: float = 10.0,
                  any_vehicle: bool = False, force: bool = False, params: dict[str, float] | None = None,
                  progress: Progress | None = None, limit_s: float = 600.0,
-                 window: int = ARDUPILOT_WINDOW, retries: int = RETRIES) -> list[RobotResult]:
+                 window: int = ARDUPILOT_WINDOW, retries: int = RETRIES,
+                 check_only: bool = False) -> list[RobotResult]:
     """Upload every robot's mission concurrently and prove each by reading it back. One robot
     failing never stops the others; results come in the fleet's order. `window`: items and
     requests in flight to an ArduPilot vehicle (1: one at a time); `retries`: new attempts, from
-    MISSION_COUNT on, for a robot whose transfer failed in a way a new attempt can mend."""
+    MISSION_COUNT on, for a robot whose transfer failed in a way a new attempt can mend.
+    With `check_only`, nothing is uploaded: the parameters are set, the mission on board is read
+    back and compared, and each result is `matches` or `differs` (the difference in `error`)."""
     key = signing_key(fleet)
     now = time.monotonic()
     jobs = [RobotJob(r, missions[r.name], params or {}, timeout, any_vehicle, force, progress, now, window,
-                     retries, signed=key is not None)
+                     retries, signed=key is not None, check_only=check_only)
             for r in fleet.robots]
     by_conn: dict[str, list[RobotJob]] = {}
     for j in jobs:
