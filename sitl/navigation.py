@@ -26,7 +26,6 @@ STEER_SPEED_MIN = 1.0      # AR_ATTCONTROL_STEER_SPEED_MIN
 VEL_P = 1.0                # AR_POSCON_VEL_P
 VEL_FILT_HZ = 5.0          # AR_POSCON_VEL_FILT
 GUIDED_TIMEOUT_S = 3.0     # Rover/mode_guided.cpp: "target not received last 3secs, stopping"
-HEADING_P = 2.0            # ATC_STR_ANG_P: heading error (rad) -> turn rate (rad/s)
 
 _INIT, _ACCEL_MAX, _ACCEL_END, _SPEED_CHANGE_END, _CONST, _DECEL_END = 0, 4, 7, 14, 15, 22
 _NSEG = 23
@@ -445,6 +444,8 @@ class NavParams:
     atc_turn_max_g: float = 0.6
     atc_str_rat_max: float = 120.0
     psc_pos_p: float = 0.2
+    atc_str_ang_p: float = 2.0
+    atc_str_acc_max: float = 120.0
 
     @staticmethod
     def from_params(get: Callable[[str, float], float]) -> NavParams:
@@ -454,7 +455,8 @@ class NavParams:
                          get("WP_JERK", d.wp_jerk), get("TURN_RADIUS", d.turn_radius),
                          get("ATC_ACCEL_MAX", d.atc_accel_max), get("ATC_DECEL_MAX", d.atc_decel_max),
                          get("ATC_TURN_MAX_G", d.atc_turn_max_g), get("ATC_STR_RAT_MAX", d.atc_str_rat_max),
-                         get("PSC_POS_P", d.psc_pos_p))
+                         get("PSC_POS_P", d.psc_pos_p), get("ATC_STR_ANG_P", d.atc_str_ang_p),
+                         get("ATC_STR_ACC_MAX", d.atc_str_acc_max))
 
     @property
     def accel_max(self) -> float:
@@ -511,6 +513,30 @@ def turn_rate_from_lat_accel(lat_accel: float, speed: float, p: NavParams) -> fl
     rate = lat_accel / s
     limit = math.radians(p.atc_str_rat_max) if p.atc_str_rat_max > 0 else math.inf
     limit = min(limit, p.lat_accel_max / max(abs(speed), STEER_SPEED_MIN))
+    return max(-limit, min(limit, rate))
+
+
+def turn_rate_from_heading(heading: float, yaw: float, p: NavParams) -> float:
+    """AR_AttitudeControl::get_turn_rate_from_heading: ATC_STR_ANG_P times the heading error, no faster
+    than can be slowed to zero at ATC_STR_ACC_MAX by the time the heading is reached."""
+    err = (heading - yaw + math.pi) % (2 * math.pi) - math.pi
+    rate = p.atc_str_ang_p * err
+    if p.atc_str_acc_max > 0:
+        limit = _safe_sqrt(2.0 * abs(err) * math.radians(p.atc_str_acc_max))
+        rate = max(-limit, min(limit, rate))
+    return rate
+
+
+def shape_turn_rate(rate: float, previous: float, speed: float, dt: float, p: NavParams) -> float:
+    """AR_AttitudeControl::get_steering_out_rate's target: the turn rate changes at most ATC_STR_ACC_MAX,
+    within ATC_STR_RAT_MAX and the lateral acceleration ATC_TURN_MAX_G allows at `speed` (not below 1 deg/s)."""
+    if p.atc_str_acc_max > 0:
+        change = math.radians(p.atc_str_acc_max) * dt
+        rate = max(previous - change, min(previous + change, rate))
+    if p.atc_str_rat_max > 0:
+        limit = math.radians(p.atc_str_rat_max)
+        rate = max(-limit, min(limit, rate))
+    limit = max(p.lat_accel_max / max(abs(speed), STEER_SPEED_MIN), math.radians(1.0))
     return max(-limit, min(limit, rate))
 
 
@@ -804,6 +830,7 @@ class GuidedTarget:
         self.speed = 0.0
         self.att_time = 0.0
         self.reached = False
+        self.desired_rate = 0.0
         self.shape = [0.0] * 4  # shaped target: north, east, vn, ve
 
     def set_position(self, k: Kinematics, north: float, east: float, now: float) -> None:
@@ -831,14 +858,14 @@ class GuidedTarget:
             if now - self.att_time > GUIDED_TIMEOUT_S:
                 ev.text(SEV_WARNING, "target not received last 3secs, stopping")
                 self.heading = self.turn_rate = None
+                self.desired_rate = 0.0
             else:
                 if self.turn_rate is not None:
                     rate = self.turn_rate
                 else:
-                    err = (self.heading - k.yaw + math.pi) % (2 * math.pi) - math.pi
-                    rate = err * HEADING_P
-                rate = turn_rate_from_lat_accel(rate * max(abs(k.speed), STEER_SPEED_MIN), k.speed, p)
-                return pos.limiter.limit(self.speed, dt, p), rate
+                    rate = turn_rate_from_heading(self.heading, k.yaw, p)
+                self.desired_rate = shape_turn_rate(rate, self.desired_rate, k.speed, dt, p)
+                return pos.limiter.limit(self.speed, dt, p), self.desired_rate
         if self.dest is None or self.reached:
             return pos.limiter.limit(0.0, dt, p), 0.0
         # input shaping: the target moves toward the destination within speed and acceleration limits
@@ -887,6 +914,7 @@ class Driver:
         self.wpnav: WPNav | None = None
         self.rng = random.Random(hashlib.sha256(f"{seed}:drive".encode()).digest())
         self.estimate_error = 0.0
+        self.coasting = False
 
     def kinematics(self) -> Kinematics:
         """The estimate the controllers use: truth shifted sideways by a slowly wandering EKF error."""
@@ -932,25 +960,40 @@ class Driver:
         return self.wpnav is not None and self.wpnav.set_speed_max(speed)
 
     def stop(self) -> None:
-        """HOLD, MANUAL without sticks, disarm: brake to a stop within ATC_ACCEL_MAX/ATC_DECEL_MAX."""
+        """HOLD, MANUAL without sticks, disarm: zero throttle and centred steering (Rover/mode_hold.cpp),
+        so the rover coasts to a stop on its drag."""
+        self.brake()
+        self.coasting = True
+
+    def brake(self) -> None:
+        """Mode::stop_vehicle (end of a mission): the desired speed falls to zero within ATC_DECEL_MAX."""
         if self.wpnav is not None:
             self.limiter.speed = self.wpnav.pos.limiter.speed
         self.active = None
         self.wpnav = None
+        self.coasting = False
 
     def step(self, dt: float, now: float, ev: Events) -> None:
         k = self.kinematics()
         if self.active is not None:
             speed, rate = self.active.update(k, dt, now, ev)
             if isinstance(self.active, AutoMission) and self.active.done:
-                self.stop()
+                self.brake()
             if now < self.move_after:
                 speed, rate = 0.0, 0.0
                 if self.wpnav is not None:
                     self.wpnav.pos.limiter.speed = 0.0
+        elif self.coasting:
+            self.state = step(self.state, Demand(coast=True), dt, self.model)
+            self.limiter.speed = self.state.speed
+            self._wander(dt)
+            return
         else:
             speed, rate = self.limiter.limit(0.0, dt, self.params()), 0.0
         self.state = step(self.state, Demand(speed, rate), dt, self.model)
+        self._wander(dt)
+
+    def _wander(self, dt: float) -> None:
         if self.estimate_sigma_m > 0:
             tau = self.estimate_tau_s
             self.estimate_error += (-self.estimate_error * dt / tau

@@ -21,14 +21,15 @@ class RoverModel:
     The response defaults were calibrated against ArduRover 4.7 SITL driving the F5 missions of
     paper-n3 (bench/drive.py): speed lag, steering-rate controller (feed-forward, P, I as Rover's
     ATC_STR_RAT_* through a plant like SITL's rover), a slow yaw disturbance, 0.5 % slow speed control
-    and the delay from AUTO to the first motion."""
+    and the delay from AUTO to the first motion. With zero throttle (HOLD, disarmed) the speed decays
+    as SITL's rover does, v' = -v / coast_tau_s (SIM_Rover: max_speed / max_accel = 20 / 10 s)."""
 
     wheelbase_m: float = 1.2
     max_steer_rad: float = math.radians(30.0)
     max_steer_rate_rad_s: float = math.radians(45.0)
     max_speed_m_s: float = 3.5
     max_accel_m_s2: float = 1.0
-    speed_tau_s: float = 0.5
+    speed_tau_s: float = 0.25
     steer_tau_s: float = 0.1
     speed_scale: float = 0.995
     start_latency_s: float = 1.0
@@ -39,6 +40,7 @@ class RoverModel:
     steer_p: float = 0.2
     steer_i: float = 0.6
     steer_plant_radius_m: float = 0.9
+    coast_tau_s: float = 2.0
 
     @staticmethod
     def from_vehicle(v: Any, **response: float) -> RoverModel:
@@ -97,10 +99,12 @@ class RoverState:
 
 @dataclass(frozen=True)
 class Demand:
-    """What the controllers are asked for: forward speed (m/s) and turn rate (rad/s, clockwise positive)."""
+    """What the controllers are asked for: forward speed (m/s) and turn rate (rad/s, clockwise positive);
+    `coast`: no throttle and centred steering (Rover's HOLD), the speed left to drag."""
 
     speed: float = 0.0
     turn_rate: float = 0.0
+    coast: bool = False
 
 
 STOP = Demand()
@@ -133,6 +137,8 @@ def step(state: RoverState, demand: Demand, dt: float, model: RoverModel) -> Rov
     moves at the mean speed and heading over the step. A slow sinusoidal yaw-rate disturbance
     (`yaw_disturbance_*`, per unit of speed up to 1 m/s) stands for what makes a real rover hold a small
     offset from its track, which the position controller rejects in proportion to PSC_POS_P."""
+    if demand.coast:
+        return _coast(state, dt, model)
     vmax = model.max_speed_m_s
     target_v = max(-vmax, min(vmax, demand.speed * model.speed_scale))
     alpha_v = 1.0 - math.exp(-dt / model.speed_tau_s) if model.speed_tau_s > 0 else 1.0
@@ -158,3 +164,17 @@ def step(state: RoverState, demand: Demand, dt: float, model: RoverModel) -> Rov
     yaw = (state.yaw + yaw_rate * dt + math.pi) % (2 * math.pi) - math.pi
     return RoverState(state.north + v_mid * math.cos(yaw_mid) * dt, state.east + v_mid * math.sin(yaw_mid) * dt,
                       yaw, speed, steer, state.t + dt, dist, integ)
+
+
+def _coast(state: RoverState, dt: float, model: RoverModel) -> RoverState:
+    """Zero throttle, steering centred at the steering-rate limit: speed decays exponentially (drag)."""
+    decay = math.exp(-dt / model.coast_tau_s) if model.coast_tau_s > 0 else 0.0
+    speed = state.speed * decay
+    rmax = model.max_steer_rate_rad_s * dt
+    steer = state.steer - max(-rmax, min(rmax, state.steer))
+    v_mid = 0.5 * (state.speed + speed)
+    yaw_rate = v_mid * math.tan(0.5 * (state.steer + steer)) / model.wheelbase_m
+    yaw_mid = state.yaw + 0.5 * yaw_rate * dt
+    yaw = (state.yaw + yaw_rate * dt + math.pi) % (2 * math.pi) - math.pi
+    return RoverState(state.north + v_mid * math.cos(yaw_mid) * dt, state.east + v_mid * math.sin(yaw_mid) * dt,
+                      yaw, speed, steer, state.t + dt, 0.0, 0.0)

@@ -207,7 +207,7 @@ def test_stop_brakes_within_the_acceleration_limit():
     drv.start_guided().set_velocity(2.0, 0.0, 0.0)
     _, now = run_driver(drv, 2.5)
     v0 = drv.state.speed
-    drv.stop()
+    drv.brake()
     run_driver(drv, 0.5, now)
     assert v0 - drv.state.speed <= 0.5 * 1.0 + 0.05
     run_driver(drv, 5.0, now + 0.5)
@@ -353,7 +353,7 @@ def test_guided_velocity_target_drives_then_stops_after_three_seconds_and_hold_s
         g.pump(1.0 / 5)
     assert _speed(g) > 0.5
     assert g.command(mav.MAV_CMD_DO_SET_MODE, 1, vs.HOLD) == mav.MAV_RESULT_ACCEPTED
-    g.pump(4.0 / 5)
+    g.pump(8.0 / 5)  # HOLD coasts (zero throttle): v·e^(-t/2 s) as SITL's rover
     assert _speed(g) < 0.05
 
 
