@@ -94,7 +94,7 @@ class Autopilots:
             self.vehicles[i].process.send_signal(signal.SIGSTOP)
             self.stopped.add(i)
         else:
-            self.vehicles[i].faults_out = type(self.vehicles[i].faults_out)(1.0, 0.0, 0.0, 0.0)
+            self.vehicles[i].go_silent()
 
     def stored_items(self, i: int, timeout: float = 10.0) -> list[tuple]:
         """(seq, command, x, y, param2) of every item vehicle i holds, downloaded over MAVLink (seq 0 is its home)."""

@@ -539,6 +539,14 @@ class MockRover:
 
     # --- internals --------------------------------------------------------------------------------
 
+    def go_silent(self) -> None:
+        """Send nothing more on any link, now or later, while every connection stays open: a frozen vehicle,
+        as a SIGSTOPped SITL is."""
+        with self._lock:
+            self.faults_out = Faults(1.0, 0.0, 0.0, 0.0)
+            for link in self._links.values():
+                link.out = FaultLine(self.faults_out, "silent")
+
     def _link(self, peer: Peer) -> _Link:
         link = self._links.get(peer)
         if link is None:
