@@ -2,11 +2,12 @@
 
 Rover 4.7 takes a SET_POSITION_TARGET velocity (position, acceleration and yaw ignored) as a heading and a
 speed, capped at WP_SPEED, and stops 3 s after the last one. It turns toward that heading at a rate
-ATC_STR_ANG_P × (heading error), so holding a turn of curvature κ at speed v takes a heading error v·κ/P.
-The speed comes from the fleet clock (`missionkit.drive.clock`); the heading is the path's tangent
+ATC_STR_ANG_P × (heading error), so holding a turn of curvature κ at ground speed v takes a heading error
+v·κ/P. The speed comes from the fleet clock (`missionkit.drive.clock`); the heading is the path's tangent
 `lead_s` seconds ahead (the loop's delay), plus that curvature feed-forward v·κ/P, minus a cross-track
 correction atan(e / max(lookahead_m, lookahead_s · v)). With `heading_p` 0 it is plain pure pursuit:
-toward the path's point that far beyond the robot's matched progress.
+toward the path's point that far beyond the robot's matched progress (it cuts into turns at entry and
+drifts outside in them: ~2x the turn cross-track on SITL).
 """
 from __future__ import annotations
 
@@ -73,10 +74,12 @@ def tangent_curvature(index: PathIndex, s: float, half_m: float) -> tuple[float,
 
 
 def velocity_target(index: PathIndex, progress: Progress, x: float, y: float, speed_m_s: float,
-                    guidance: Guidance = Guidance()) -> tuple[float, float]:
+                    guidance: Guidance = Guidance(), ground_speed_m_s: float | None = None) -> tuple[float, float]:
     """The velocity (vx, vy; m/s, in the plan's metric frame) for a robot at (x, y) matched at
     `progress` on `index`, driving at `speed_m_s`: zero when it is to stop, else at that speed along the
-    heading of the module's law. The caller turns it into north and east (grid north is not true north)."""
+    heading of the module's law. The curvature feed-forward uses `ground_speed_m_s` when given (Rover
+    turns at a rate, so a robot still speeding up would otherwise turn too tight). The caller turns the
+    result into north and east (grid north is not true north)."""
     if speed_m_s <= 0:
         return 0.0, 0.0
     ahead = max(guidance.lookahead_m, guidance.lookahead_s * speed_m_s)
@@ -90,6 +93,7 @@ def velocity_target(index: PathIndex, progress: Progress, x: float, y: float, sp
     px, py, ux, uy = point_at(index, progress.s)
     lateral = (y - py) * ux - (x - px) * uy
     heading, curvature = tangent_curvature(index, progress.s + speed_m_s * guidance.lead_s, guidance.curve_m)
-    offset = speed_m_s * curvature / guidance.heading_p - math.atan(lateral / ahead)
+    turning_speed = speed_m_s if ground_speed_m_s is None else max(ground_speed_m_s, 0.0)
+    offset = turning_speed * curvature / guidance.heading_p - math.atan(lateral / ahead)
     heading += min(max(offset, -MAX_OFFSET_RAD), MAX_OFFSET_RAD)
     return speed_m_s * math.cos(heading), speed_m_s * math.sin(heading)
