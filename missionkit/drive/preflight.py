@@ -21,7 +21,8 @@ def heading_error_deg(heading_deg: float, wanted_deg: float) -> float:
 
 def preflight(robot_name: str, telemetry: Telemetry, now: float, start: MissionStart,
               onboard_matches: bool | None, force: bool, max_distance_m: float = 2.0,
-              max_heading_deg: float = 20.0, silent_after_s: float = 1.0) -> list[str]:
+              max_heading_deg: float = 20.0, silent_after_s: float = 1.0,
+              start_label: str = "its mission's start") -> list[str]:
     """Every reason `robot_name` is not ready to drive its mission from `start`, empty when it is.
 
     `onboard_matches` is whether the mission read back from the vehicle equals the plan's (None: not
@@ -58,12 +59,12 @@ def preflight(robot_name: str, telemetry: Telemetry, now: float, start: MissionS
     elif not t.ekf_position:
         reasons.append(f"{robot_name}: no EKF absolute position")
     else:
-        reasons += _placement(robot_name, t, start, max_distance_m, max_heading_deg)
+        reasons += _placement(robot_name, t, start, max_distance_m, max_heading_deg, start_label)
     return reasons
 
 
 def _placement(robot_name: str, t: Telemetry, start: MissionStart, max_distance_m: float,
-               max_heading_deg: float) -> list[str]:
+               max_heading_deg: float, start_label: str) -> list[str]:
     """Distance from the mission's start and heading off its first leg, as far as they are reported."""
     if t.time_boot_ms is None:
         return [f"{robot_name}: no GLOBAL_POSITION_INT heard yet"]
@@ -73,11 +74,12 @@ def _placement(robot_name: str, t: Telemetry, start: MissionStart, max_distance_
     else:
         _, _, distance = _GEOD.inv(t.lon, t.lat, start.lon, start.lat)
         if distance > max_distance_m:
-            reasons.append(f"{robot_name}: {distance:.1f} m from its mission's start (at most {max_distance_m:.1f} m)")
+            reasons.append(f"{robot_name}: {distance:.1f} m from {start_label} (at most {max_distance_m:.1f} m)")
     if t.heading_deg is None:
         reasons.append(f"{robot_name}: no heading reported (GLOBAL_POSITION_INT)")
     else:
         off = heading_error_deg(t.heading_deg, start.heading_deg)
         if off > max_heading_deg:
-            reasons.append(f"{robot_name}: heading {off:.0f}° off its first leg (at most {max_heading_deg:.0f}°)")
+            along = "its first leg" if start_label == "its mission's start" else f"its path {start_label}"
+            reasons.append(f"{robot_name}: heading {off:.0f}° off {along} (at most {max_heading_deg:.0f}°)")
     return reasons

@@ -27,6 +27,7 @@ from missionkit.drive.guidance import Guidance, point_at, velocity_target  # noq
 from missionkit.drive.preflight import heading_error_deg, preflight  # noqa: E402
 from missionkit.drive.progress import PathIndex, Progress, locate, path_index, s_at_time  # noqa: E402
 from missionkit.drive.record import DriveLog, summarise  # noqa: E402
+from missionkit.drive.steering import Steering, integrate, turn_rate  # noqa: E402
 from missionkit.drive.telemetry import Telemetry, update  # noqa: E402
 from missionkit.drive.watch import Stop, StopLimits, formation_errors, mode_name, stop_reasons  # noqa: E402
 from missionkit.errors import InputError  # noqa: E402
@@ -37,6 +38,7 @@ from missionkit.mission.start import mission_start  # noqa: E402
 
 HOLD, AUTO, GUIDED = 4, 10, 15
 VELOCITY_ONLY = 0xDC7  # SET_POSITION_TARGET type_mask: position, acceleration, yaw and yaw rate ignored
+SPEED_AND_TURN_RATE = 0x5C7  # position, acceleration and yaw ignored: |velocity| and yaw rate
 WINDOW_M = 6.0
 STREAM_HZ = {mav.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: 20.0, mav.MAVLINK_MSG_ID_HEARTBEAT: 4.0,
              mav.MAVLINK_MSG_ID_GPS_RAW_INT: 2.0, mav.MAVLINK_MSG_ID_EKF_STATUS_REPORT: 2.0,
@@ -44,6 +46,9 @@ STREAM_HZ = {mav.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: 20.0, mav.MAVLINK_MSG_ID_HE
 DONE_M = 0.5          # a robot within this of its path's end, and stopped, has completed
 STOPPED_M_S = 0.1
 COMMAND_RETRY_S = 0.25
+BRAKE_S = 0.6            # vehicle seconds of braking along the paths before HOLD, on a stop
+BRAKE_SHARE = 0.8        # of max_accel, for stopping at a path's or a part's end
+BRAKE_RESPONSE_S = 0.4   # how long Rover's speed takes to answer a command, measured on SITL and the mock
 _GEOD = Geod(ellps="WGS84")
 
 
@@ -54,6 +59,7 @@ class DriveOptions:
     Stop limits of None are the fleet's d/2; `off` (math.inf) never stops for that reason."""
 
     command: str = "guided"
+    steer: str = "turn-rate"
     rate_hz: float = 10.0
     formation_limit_m: float | None = None
     separation_limit_m: float | None = None
@@ -65,8 +71,9 @@ class DriveOptions:
     ready_timeout_s: float = 120.0
     hold_timeout_s: float = 1.0
     guidance: Guidance = Guidance()
-    gain_1_s: float = fleet_clock.ClockLimits.__dataclass_fields__["gain_1_s"].default
-    max_lead_s: float = fleet_clock.ClockLimits.__dataclass_fields__["max_lead_s"].default
+    steering: Steering = Steering()
+    gain_1_s: float = 1.0
+    max_lead_s: float = 0.15
     params: dict = field(default_factory=dict)
     max_items: int | None = None
     retries: int = 2
@@ -75,6 +82,8 @@ class DriveOptions:
     def __post_init__(self) -> None:
         if self.command not in ("guided", "auto"):
             raise InputError(f"--command: guided or auto, got {self.command!r}")
+        if self.steer not in ("turn-rate", "heading"):
+            raise InputError(f"--steer: turn-rate or heading, got {self.steer!r}")
         if not (math.isfinite(self.rate_hz) and 5.0 <= self.rate_hz <= 50.0):
             raise InputError(f"--rate: between 5 and 50 commands a second per robot, got {self.rate_hz}")
         for name in ("formation_limit_m", "separation_limit_m"):
@@ -201,7 +210,8 @@ class DriveJob:
 
 @dataclass(frozen=True)
 class DriveResult:
-    """How a drive ended (`completed`, `stopped` or `failed`), why, its summary and log."""
+    """How a drive ended (`completed`, `stopped` or `failed`), why, its summary and log; `truth` holds
+    what simulators report as the true position (SIMSTATE lat, lon per step and robot; NaN elsewhere)."""
 
     result: str
     reason: str | None
@@ -209,6 +219,7 @@ class DriveResult:
     log: DriveLog | None
     state: DriveState | None
     lines: tuple[str, ...] = ()
+    truth: np.ndarray | None = None
 
 
 class _Failed(Exception):
@@ -255,14 +266,17 @@ class FleetDrive:
         self.jobs: list[DriveJob] = []
         self.links: list[Link] = []
         self.log = DriveLog(self.names)
+        self.truth: list[list[tuple[float, float]]] = []
         self.progress: list[Progress | None] = [None] * self.n
         self.state: fleet_clock.ClockState | None = None
         self.lines: list[str] = []
         self.rate = 1.0
         self.part = resume.part if resume else 1
         self.hold_ms: list[float] = []
+        self.brake_ms: list[float] = []
         self.start_spread_ms: list[float] = []
         self.completed = [False] * self.n
+        self.xte_integral = [0.0] * self.n
         self.last_status = 0.0
 
     # ---- plan-side helpers (pure) ----
@@ -377,10 +391,10 @@ class FleetDrive:
             self._close()
 
     def _run(self) -> DriveResult:
-        self._check_missions(self.part)
-        self._open()
-        self._streams()
         try:
+            self._check_missions(self.part)
+            self._open()
+            self._streams()
             self._preflight()
             while True:
                 self._start()
@@ -398,10 +412,12 @@ class FleetDrive:
                 self._wait_ready(resumed=True)
         except _Stopped as e:
             self.say(f"stopping every robot: {e}")
+            self._brake()
             self._hold(str(e))
             return self._result("stopped", str(e))
         except KeyboardInterrupt:
             self.say("Ctrl-C: stopping every robot")
+            self._brake()
             self._hold("interrupted (Ctrl-C)")
             return self._result("stopped", "interrupted (Ctrl-C)")
         except _Failed as e:
@@ -412,12 +428,17 @@ class FleetDrive:
     def _items(self, part: int) -> dict[str, list[MissionItem]]:
         return {rm.robot: list(rm.missions[part - 1].items) for rm in self.missions}
 
+    def _vehicle_params(self) -> dict[str, float]:
+        """Parameters that make Rover able to do what the plan asks, unless --params sets them: GUIDED
+        velocity targets are capped at WP_SPEED, so it is the fleet's speed limit."""
+        return {"WP_SPEED": float(self.fleet.vehicle.max_speed_m_s), **self.o.params}
+
     def _check_missions(self, part: int) -> None:
         """The mission on board equals part `part` of the plan's, or is uploaded and verified (with the
         parameters); a robot that cannot be checked or uploaded fails the drive before anything moves."""
         items = self._items(part)
         o = self.o
-        checks = upload_fleet(self.fleet, items, timeout=o.timeout_s, force=True, params=o.params,
+        checks = upload_fleet(self.fleet, items, timeout=o.timeout_s, force=True, params=self._vehicle_params(),
                               retries=o.retries, check_only=True)
         failed = [f"{c.robot}: {c.error}" for c in checks if c.result not in ("matches", "differs")]
         if failed:
@@ -434,7 +455,7 @@ class FleetDrive:
         fleet = self.fleet if robots is None else replace(
             self.fleet, robots=tuple(r for r in self.fleet.robots if r.name in robots))
         results = upload_fleet(fleet, {r.name: items[r.name] for r in fleet.robots}, timeout=self.o.timeout_s,
-                               force=False, params=self.o.params, retries=self.o.retries)
+                               force=False, params=self._vehicle_params(), retries=self.o.retries)
         bad = [f"{r.robot}: {r.error}" for r in results if r.result != "verified"]
         if bad:
             raise _Failed("upload failed: " + "; ".join(bad))
@@ -479,7 +500,8 @@ class FleetDrive:
                 silent_after = max(self.o.silent_s, 1.5) / max(self.rate, 1e-3)
                 reasons += preflight(j.robot.name, j.telemetry, now, MissionStart(lat, lon, hdg), True,
                                      self.o.force or resumed, self.o.max_distance_m, self.o.max_heading_deg,
-                                     silent_after_s=silent_after)
+                                     silent_after_s=silent_after,
+                                     start_label="where it stopped" if resumed else "its mission's start")
             if not reasons and all(j.first_fix and j.fix.wall - j.first_fix.wall > 0.5 for j in self.jobs):
                 return
             if now > end or (now > heard_by and any(j.telemetry.heartbeat_at is None for j in self.jobs)):
@@ -587,19 +609,14 @@ class FleetDrive:
             t_hold = self.part_end_t[self.part - 1]
             speeds = []
             for i, c in enumerate(cmds):
-                room = max(self._stop_s(i) - self.progress[i].s, 0.0)
-                brake = math.sqrt(2.0 * self.fleet.vehicle.max_accel_m_s2 * room)
+                v_now = math.hypot(self.jobs[i].fix.vn, self.jobs[i].fix.ve)
+                room = max(self._stop_s(i) - self.progress[i].s - v_now * BRAKE_RESPONSE_S, 0.0)
+                brake = math.sqrt(2.0 * BRAKE_SHARE * self.fleet.vehicle.max_accel_m_s2 * room)
                 speeds.append(min(c.speed_m_s, brake))
             self.state = fleet_clock.ClockState(t=min(state.t, t_hold), commands=tuple(speeds))
             for i, j in enumerate(self.jobs):
-                x, y = xy[i]
-                v = speeds[i]
-                # at rest the robot is still told which way its path goes, at a speed that does not move it
-                vx, vy = velocity_target(self.paths[i], self.progress[i], x, y, max(v, 1e-3), self.o.guidance)
-                vn, ve = self._to_true(vx, vy)
-                j.send(mav.MAVLink_set_position_target_global_int_message(
-                    0, j.robot.sysid, j.component, mav.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, VELOCITY_ONLY, 0, 0, 0.0,
-                    vn, ve, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0))
+                self.xte_integral[i] = integrate(self.xte_integral[i], self.progress[i], dt, speeds[i], self.o.steering)
+                j.send(self._target(i, j, xy[i], speeds[i]))
             self._flush()
         else:
             speeds = [math.hypot(j.fix.vn, j.fix.ve) for j in self.jobs]
@@ -622,8 +639,28 @@ class FleetDrive:
                 self.completed[i] = True
             if not guided and j.reached_seq >= self._last_seq(i):
                 self.completed[i] = True
+        self.truth.append([j.truth if j.truth is not None else (math.nan, math.nan) for j in self.jobs])
         self._watch(now, x, y, fe)
         self._show(now, fe)
+
+    def _target(self, i: int, j: DriveJob, xy: tuple[float, float], v: float):
+        """Robot i's SET_POSITION_TARGET_GLOBAL_INT for this step: speed and turn rate (`turn-rate`), or a
+        velocity whose direction Rover's heading controller follows (`heading`). At rest it still says which
+        way the path goes, at a speed that does not move it."""
+        v = max(v, 1e-3)
+        if self.o.steer == "turn-rate" and j.telemetry.heading_deg is not None:
+            h = math.radians(j.telemetry.heading_deg)
+            gx, gy = self._to_grid(math.cos(h), math.sin(h))
+            omega = turn_rate(self.paths[i], self.progress[i], math.atan2(gy, gx), v, self.o.steering,
+                              self.xte_integral[i])
+            return mav.MAVLink_set_position_target_global_int_message(
+                0, j.robot.sysid, j.component, mav.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, SPEED_AND_TURN_RATE, 0, 0, 0.0,
+                v, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -omega)
+        vx, vy = velocity_target(self.paths[i], self.progress[i], xy[0], xy[1], v, self.o.guidance)
+        vn, ve = self._to_true(vx, vy)
+        return mav.MAVLink_set_position_target_global_int_message(
+            0, j.robot.sysid, j.component, mav.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, VELOCITY_ONLY, 0, 0, 0.0,
+            vn, ve, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
 
     def _last_seq(self, i: int) -> int:
         return self.missions[i].missions[self.part - 1].items[-1].seq
@@ -678,6 +715,34 @@ class FleetDrive:
             if self.o.limit_s is not None and (now - started) * self.rate > self.o.limit_s:
                 raise _Stopped([Stop("fleet", f"time limit of {self.o.limit_s:g} vehicle seconds reached")])
 
+    def _brake(self) -> None:
+        """In GUIDED, a speed of zero along each robot's own path to every robot that still answers, for at
+        most BRAKE_S vehicle seconds (less once all are at rest): Rover brakes at its deceleration limit and
+        keeps steering along the path, where HOLD only cuts the throttle and centres the steering (it
+        coasts straight on, about 5 m from 2.5 m/s on SITL)."""
+        if self.o.command != "guided" or self.state is None or not self.jobs:
+            return
+        t0 = time.monotonic()
+        last = -math.inf
+        try:
+            while (time.monotonic() - t0) * self.rate < BRAKE_S:
+                now = self._service(0.002)
+                live = [(i, j) for i, j in enumerate(self.jobs) if j.fix is not None and j.lost is None
+                        and j.telemetry.mode == GUIDED and self._silent_s(j, now) < self.limits.silent_s]
+                if not live or all(math.hypot(j.fix.vn, j.fix.ve) < STOPPED_M_S for _, j in live):
+                    break
+                if (now - last) * self.rate < 1.0 / self.o.rate_hz:
+                    continue
+                last = now
+                for i, j in live:
+                    x, y = self._position(j, now)
+                    self.progress[i] = locate(self.paths[i], x, y, self.progress[i], WINDOW_M)
+                    j.send(self._target(i, j, (x, y), 0.0))
+                self._flush()
+        except KeyboardInterrupt:
+            pass
+        self.brake_ms.append((time.monotonic() - t0) * 1000.0)
+
     def _hold(self, why: str) -> None:
         """Every robot to HOLD at once, sent again every COMMAND_RETRY_S until each acknowledged it and its
         HEARTBEAT says HOLD (hold_timeout_s at most). Robots that did not are named."""
@@ -706,11 +771,28 @@ class FleetDrive:
         if ms:
             self.hold_ms.append(max(ms))
         missing = [j.robot.name for j in self.jobs if j.robot.name not in done_at]
+        self._settle()
         note = f"; no HOLD acknowledged by {', '.join(missing)}" if missing else ""
         self.say(f"HOLD ({why}): {len(done_at)} of {self.n} robots acknowledged within "
                  f"{max(ms) if ms else 0:.0f} ms{note}")
         if missing:
             self.lines.append(f"no HOLD acknowledged by {', '.join(missing)}")
+
+    def _settle(self, vehicle_s: float = 5.0) -> None:
+        """Follow the robots while they brake to a stop, so that the progress saved for a resume is where
+        they came to rest, not where the stop began."""
+        if self.state is None or not self.jobs:
+            return
+        end = time.monotonic() + vehicle_s / max(self.rate, 1e-3)
+        while time.monotonic() < end:
+            now = self._service(0.005)
+            live = [(i, j) for i, j in enumerate(self.jobs) if j.fix is not None and j.lost is None
+                    and self._silent_s(j, now) < self.limits.silent_s]
+            for i, j in live:
+                x, y = self._position(j, now)
+                self.progress[i] = locate(self.paths[i], x, y, self.progress[i], WINDOW_M)
+            if all(math.hypot(j.fix.vn, j.fix.ve) < STOPPED_M_S and self._age_s(j, now) < 0.2 for _, j in live):
+                return
 
     def _result(self, result: str, reason: str | None) -> DriveResult:
         t_start = self.resume.fleet_clock_s if self.resume else 0.0
@@ -718,7 +800,8 @@ class FleetDrive:
         extra = {"command": self.o.command, "part": self.part, "parts": self.parts,
                  "fleet_clock_s": round(self.state.t, 2) if self.state else None,
                  "start_spread_ms": [round(v, 2) for v in self.start_spread_ms],
-                 "hold_ms": [round(v, 1) for v in self.hold_ms]}
+                 "hold_ms": [round(v, 1) for v in self.hold_ms],
+                 "brake_ms": [round(v, 1) for v in self.brake_ms]}
         summary = summarise(self.names, [r.sysid for r in self.fleet.robots], self.completed,
                             {c: self.log.column(c) for c in ("cross_track_m", "segment", "x_m", "y_m", "progress_m",
                                                              "formation_error_m", "vehicle_time_s")},
@@ -732,7 +815,9 @@ class FleetDrive:
                                part=self.part, fleet_clock_s=self.state.t,
                                reached_m={n: (p.reached_s if p else 0.0) for n, p in zip(self.names, self.progress)},
                                reason=reason or "")
-        return DriveResult(result, reason, summary, self.log if self.log.steps else None, state, tuple(self.lines))
+        truth = np.array(self.truth[: self.log.steps], dtype=float).reshape(-1, self.n, 2) if self.truth else None
+        return DriveResult(result, reason, summary, self.log if self.log.steps else None, state, tuple(self.lines),
+                           truth)
 
 
 def drive(plan, options: DriveOptions = DriveOptions(), resume: DriveState | None = None,
