@@ -21,6 +21,7 @@ import os
 import signal
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 os.environ.setdefault("MAVLINK20", "1")
@@ -87,6 +88,57 @@ def truth_figures(p, out: DriveResult) -> dict:
             **{f"cross_track_{k}_m": percentiles(np.array(v)).as_dict() for k, v in xte.items() if v}}
 
 
+def after_stop(q, fleet, a, seconds: float = 8.0) -> dict:
+    """Where the robots still alive came to rest after the stop: truth (SIMSTATE) of each, for `seconds`
+    of vehicle time; the closest approach between any two of them over that time."""
+    if a.mock:
+        return {}
+    conns = {}
+    for k, inst in enumerate(fleet.instances):
+        if inst.process.poll() is None:
+            c = mavutil.mavlink_connection(inst.connection, source_system=251)
+            c.mav.command_long_send(inst.sysid, 1, 511, 0, 164, 50000, 0, 0, 0, 0, 0)
+            conns[k] = c
+    track: dict[int, list] = {k: [] for k in conns}
+    end = time.monotonic() + seconds / a.speedup
+    while time.monotonic() < end:
+        for k, c in conns.items():
+            while (m := c.recv_msg()) is not None:
+                if m.get_type() == "SIMSTATE":
+                    track[k].append((time.monotonic(), m.lat * 1e-7, m.lng * 1e-7))
+        time.sleep(0.005)
+    for c in conns.values():
+        c.close()
+    grid = np.linspace(max(t[0][0] for t in track.values() if t), min(t[-1][0] for t in track.values() if t), 200)
+    xy = {}
+    for k, t in track.items():
+        arr = np.array(t)
+        x, y = q.field.to_metric(arr[:, 2], arr[:, 1])
+        xy[k] = (np.interp(grid, arr[:, 0], x), np.interp(grid, arr[:, 0], y))
+    keys = sorted(xy)
+    sep = min((float(np.hypot(xy[i][0] - xy[j][0], xy[i][1] - xy[j][1]).min())
+               for n, i in enumerate(keys) for j in keys[n + 1:]), default=None)
+    moved = {q.fleet.robots[k].name: round(float(np.hypot(xy[k][0][-1] - xy[k][0][0], xy[k][1][-1] - xy[k][1][0])), 3)
+             for k in keys}
+    return {"min_separation_m": None if sep is None else round(sep, 3), "moved_in_last_s_m": moved}
+
+
+@contextlib.contextmanager
+def restart(q, fleet, a, k: int, out: DriveResult):
+    """Start robot k's SITL again where it was last seen (a killed instance keeps nothing)."""
+    i = q.fleet.robots[k]
+    lat, lon = out.truth[-1, k]
+    hdg = 0.0
+    if out.log is not None:
+        xs, ys = out.log.column("x_m")[-5:, k], out.log.column("y_m")[-5:, k]
+        hdg = math.degrees(math.atan2(xs[-1] - xs[0], ys[-1] - ys[0])) % 360
+    inst = fleet.instances[k]
+    with launch_sitl.launch(1, binary=a.binary, homes=[(float(lat), float(lon), 0.0, hdg)], sysids=[i.sysid],
+                            instances=[a.first_instance + k], speedup=a.speedup, until="ready", timeout_s=600) as s:
+        del inst
+        yield s
+
+
 def one(p, a, command: str, fault: str | None = None) -> dict:
     options = DriveOptions(command=command, params=load_params(a.params) if a.params else {},
                            formation_limit_m=math.inf if command == "auto" else None,
@@ -124,10 +176,16 @@ def one(p, a, command: str, fault: str | None = None) -> dict:
                    "truth": truth_figures(q, out), "wall_s": round(time.monotonic() - t0, 1)}
         if fault:
             figures["fault"] = {"kind": fault, **injected}
-            if fault == "hold" and out.state is not None:
-                again = drive(q, options, resume=out.state, say=None if a.quiet else lambda s: print("  " + s))
+            figures["after_stop"] = after_stop(q, fleet, a)
+            if out.state is not None:
+                with contextlib.ExitStack() as stack:
+                    if fault == "kill":
+                        stack.enter_context(restart(q, fleet, a, a.fault_robot, out))
+                    again = drive(q, replace(options, limit_s=a.resume_for),
+                                  resume=out.state, say=None if a.quiet else lambda s: print("  " + s, flush=True))
                 figures["resume"] = {"result": again.result, "reason": again.reason,
                                      "duration_s": again.summary.get("duration_s"),
+                                     "start_spread_ms": again.summary.get("start_spread_ms"),
                                      "truth": truth_figures(q, again)}
     return figures
 
@@ -146,6 +204,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--fault", choices=("kill", "hold"), default=None)
     ap.add_argument("--fault-at", type=float, default=120.0, help="fleet clock (s) at which to inject the fault")
     ap.add_argument("--fault-robot", type=int, default=1)
+    ap.add_argument("--resume-for", type=float, default=None, help="vehicle seconds to drive after --resume")
     ap.add_argument("--mock", action="store_true", help="drive the mocks instead of real SITL")
     ap.add_argument("--quiet", action="store_true")
     ap.add_argument("--save", default=None)

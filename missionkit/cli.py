@@ -261,8 +261,14 @@ def cmd_drive(args: argparse.Namespace) -> int:
     if args.log is not None:
         out = Path(args.log)
         if outcome.log is not None:
+            from missionkit.plot import drive_png
+
             for i, name in enumerate(outcome.log.names):
                 write_atomic(out / f"{name}.csv", outcome.log.csv_text(i))
+            title = (f"{result_plan.field.name}: {len(outcome.log.names)} robots driven "
+                     f"({outcome.summary.get('command')}), {outcome.result}")
+            write_atomic(out / "drive.png", drive_png(result_plan, outcome.log.column("x_m"),
+                                                      outcome.log.column("y_m"), title))
         write_atomic(out / "summary.json", json.dumps(outcome.summary, indent=2) + "\n")
     if outcome.state is not None:
         write_atomic(state_file, outcome.state.to_json())

@@ -69,3 +69,44 @@ def plan_png(plan: FleetPlan, dpi: int = 120) -> bytes:
     fig.savefig(buf, format="png", dpi=dpi)
     plt.close(fig)
     return buf.getvalue()
+
+
+def drive_png(plan: FleetPlan, x: np.ndarray, y: np.ndarray, title: str, dpi: int = 120) -> bytes:
+    """Planned against driven paths as PNG bytes: `x`, `y` are the driven positions (steps × robots, the
+    plan's frame); the whole of what was driven, and a zoom on the turn where the robots strayed most."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (whole, zoom) = plt.subplots(1, 2, figsize=(13, 6.5))
+    for ax in (whole, zoom):
+        _rings(ax, plan.field.polygon, color="black", lw=1.0)
+        for i, traj in enumerate(plan.robots):
+            ax.plot(traj.x, traj.y, color="0.6", lw=0.8, ls="--")
+            ax.plot(x[:, i], y[:, i], color=f"C{i % 10}", lw=0.9)
+        ax.set_aspect("equal")
+        ax.set_xlabel("x (m)")
+        ax.set_ylabel("y (m)")
+    pad = 3.0
+    whole.set_xlim(np.nanmin(x) - pad, np.nanmax(x) + pad)
+    whole.set_ylim(np.nanmin(y) - pad, np.nanmax(y) + pad)
+    whole.set_title(title)
+    k = len(x) // 2
+    if len(plan.robots) and len(x):
+        turn = [np.flatnonzero(t.segment == 1) for t in plan.robots]
+        if len(turn[0]):
+            mid = np.array([np.nanmean(x, axis=1), np.nanmean(y, axis=1)]).T
+            tx, ty = plan.robots[len(plan.robots) // 2].x[turn[0]], plan.robots[len(plan.robots) // 2].y[turn[0]]
+            near = np.hypot(mid[:, 0, None] - tx[None, ::20], mid[:, 1, None] - ty[None, ::20]).min(axis=1)
+            k = int(np.argmin(near))
+    cx, cy = float(np.nanmean(x[k])), float(np.nanmean(y[k]))
+    r = 2.0 + 2.0 * plan.fleet.n
+    zoom.set_xlim(cx - r, cx + r)
+    zoom.set_ylim(cy - r, cy + r)
+    zoom.set_title("a turn: planned (grey dashes), driven (colours)")
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=dpi)
+    plt.close(fig)
+    return buf.getvalue()
