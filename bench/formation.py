@@ -140,7 +140,7 @@ def restart(q, fleet, a, k: int, out: DriveResult):
 
 
 def one(p, a, command: str, fault: str | None = None) -> dict:
-    options = DriveOptions(command=command, params=load_params(a.params) if a.params else {},
+    options = DriveOptions(command=command, params=load_params(a.params) if a.params else {}, steer=a.steer,
                            formation_limit_m=math.inf if command == "auto" else None,
                            separation_limit_m=math.inf if command == "auto" else None,
                            limit_s=a.duration, max_items=a.max_items, ready_timeout_s=600)
@@ -167,6 +167,13 @@ def one(p, a, command: str, fault: str | None = None) -> dict:
                                   for r in rows), flush=True)
 
         out = drive(q, options, status=status, say=(None if a.quiet else lambda s: print("  " + s, flush=True)))
+        if a.log and out.log is not None:
+            d = Path(a.log) / command
+            d.mkdir(parents=True, exist_ok=True)
+            for i, name in enumerate(out.log.names):
+                (d / f"{name}.csv").write_text(out.log.csv_text(i))
+            if out.truth is not None:
+                np.save(d / "truth.npy", out.truth)
         figures = {"command": command, "result": out.result, "reason": out.reason,
                    "completed": [r["completed"] for r in out.summary["robots"]],
                    "duration_s": out.summary.get("duration_s"), "planned_duration_s": out.summary.get("planned_duration_s"),
@@ -201,6 +208,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--params", default=None)
     ap.add_argument("--max-items", type=int, default=None)
     ap.add_argument("--first-instance", type=int, default=60)
+    ap.add_argument("--steer", choices=("turn-rate", "heading"), default="heading")
     ap.add_argument("--fault", choices=("kill", "hold"), default=None)
     ap.add_argument("--fault-at", type=float, default=120.0, help="fleet clock (s) at which to inject the fault")
     ap.add_argument("--fault-robot", type=int, default=1)
@@ -208,6 +216,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--mock", action="store_true", help="drive the mocks instead of real SITL")
     ap.add_argument("--quiet", action="store_true")
     ap.add_argument("--save", default=None)
+    ap.add_argument("--log", default=None, help="directory for each run's CSV files and truth")
     a = ap.parse_args(argv)
     if not a.mock:
         a.binary = str(launch_sitl.find_binary(a.binary).path)

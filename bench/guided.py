@@ -5,7 +5,8 @@ Every robot starts at its first planned point. At each step (10 Hz vehicle time)
 robot gets SET_POSITION_TARGET_GLOBAL_INT:
   posvel  its plan position at T and the plan's tangent × the clock's commanded speed (acc/yaw ignored)
   pos     its plan position at T only
-  vel     velocity only: toward a point `lookahead` metres ahead of its own progress, at the commanded speed
+  vel     velocity only, from `missionkit.drive.guidance` (curvature feed-forward, or pure pursuit with
+          --heading-p 0) at the commanded speed, rotated from grid to true north
 Truth (SIMSTATE) is recorded and reported: formation error |neighbour distance − spacing|, min separation,
 cross-track on passes/turns, and how far the fleet clock fell behind plan time.
 
@@ -14,7 +15,7 @@ velocity's heading at its length, capped at WP_SPEED, and needs acc ignored); wi
 that location alone and reports the target's type_mask as position-only.
 
 Run: python bench/guided.py --mode vel [--binary PATH | env ARDUROVER] [--speedup 2] [--duration 300]
-     [--rate HZ] [--save FILE | --load FILE]
+     [--rate HZ] [--params F1,F2] [--no-ff-ground-speed] [--heading-p P --lead-s S ...] [--save FILE | --load FILE]
 """
 from __future__ import annotations
 
@@ -36,6 +37,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from missionkit.drive.clock import ClockLimits, start, step  # noqa: E402
+from missionkit.drive.guidance import Guidance, point_at, velocity_target  # noqa: E402
 from missionkit.drive.progress import locate, path_index, s_at_time  # noqa: E402
 from missionkit.field import load_field  # noqa: E402
 from missionkit.fleet import load_fleet  # noqa: E402
@@ -54,6 +56,9 @@ MASKS = {
     "vel": IGNORE_POS | IGNORE_ACC | IGNORE_YAW | IGNORE_YAW_RATE,
 }
 GUIDED = 15
+REPORTED_PARAMS = ("ATC_STR_ANG_P", "ATC_STR_ACC_MAX", "ATC_STR_RAT_MAX", "ATC_STR_RAT_P", "ATC_STR_RAT_I",
+                   "ATC_STR_RAT_FF", "ATC_TURN_MAX_G", "ATC_SPEED_P", "ATC_SPEED_I", "ATC_ACCEL_MAX",
+                   "CRUISE_SPEED", "CRUISE_THROTTLE", "WP_SPEED")
 WINDOW_M = 6.0
 
 
@@ -68,16 +73,15 @@ def homes_of(p) -> list[tuple[float, float, float, float]]:
     return out
 
 
-def point_at(idx, s: float) -> tuple[float, float, float, float]:
-    """(x, y, unit tangent x, unit tangent y) of a path at arc length s."""
-    s = min(max(s, 0.0), idx.length_m)
-    k = min(max(int(np.searchsorted(idx.s, s, side="right")) - 1, 0), idx.length.size - 1)
-    while idx.length[k] == 0 and k + 1 < idx.length.size:
-        k += 1
-    u = (s - idx.s[k]) / idx.length[k] if idx.length[k] > 0 else 0.0
-    ln = idx.length[k] or 1.0
-    return (float(idx.x[k] + u * idx.dx[k]), float(idx.y[k] + u * idx.dy[k]),
-            float(idx.dx[k] / ln), float(idx.dy[k] / ln))
+def true_north_rotation(field, x: float, y: float) -> tuple[float, float]:
+    """(cos, sin) of grid north's bearing from true north (clockwise) at (x, y): turns plan-frame velocities
+    into east and north (Lambert 93 grid north is ~0.3 deg off true north on the F5 field)."""
+    lon0, lat0 = field.to_wgs84(x, y)
+    lon1, lat1 = field.to_wgs84(x, y + 100.0)
+    de = (float(lon1) - float(lon0)) * math.cos(math.radians(float(lat0))) * 111_320.0
+    dn = (float(lat1) - float(lat0)) * 110_574.0
+    g = math.atan2(de, dn)
+    return math.cos(g), math.sin(g)
 
 
 def run(a) -> dict:
@@ -88,13 +92,20 @@ def run(a) -> dict:
     sysids = [r.sysid for r in p.fleet.robots]
     vmax = p.fleet.vehicle.max_speed_m_s
     limits = ClockLimits((vmax,) * n, (p.fleet.vehicle.max_accel_m_s2,) * n, gain_1_s=a.gain, max_lead_s=a.lead)
-    params = load_params(a.params) if a.params else {}
+    params: dict = {}
+    for f in (a.params.split(",") if a.params else []):
+        params.update(load_params(f))
+    guidance = Guidance(lookahead_m=a.lookahead, lookahead_s=a.lookahead_s, heading_p=a.heading_p,
+                        lead_s=a.lead_s, curve_m=a.curve_m)
+    cg, sg = true_north_rotation(p.field, float(paths[0].x[0]), float(paths[0].y[0]))
     fleet = launch_sitl.launch(n, binary=a.binary, homes=homes, first_instance=a.first_instance,
                                speedup=a.speedup, until="ready", timeout_s=300)
     log: dict = {"mode": a.mode, "rate_hz": a.rate, "mask": MASKS[a.mode], "speedup": a.speedup,
+                 "guidance": vars(guidance), "params": params,
+                 "ff_ground_speed": a.ff_ground_speed, "gain": a.gain, "lead": a.lead,
                  "truth": [[] for _ in range(n)],
                  "ekf": [[] for _ in range(n)], "clock": [], "events": [[] for _ in range(n)],
-                 "targets_reported": [[] for _ in range(n)]}
+                 "targets_reported": [[] for _ in range(n)], "params_read": [{} for _ in range(n)]}
     conns = []
     try:
         conns = [mavutil.mavlink_connection(c, source_system=255, source_component=190) for c in fleet.connections]
@@ -105,7 +116,10 @@ def run(a) -> dict:
                 c.mav.command_long_send(s, 1, mav.MAV_CMD_SET_MESSAGE_INTERVAL, 0, msgid, 1e6 / hz, 0, 0, 0, 0, 0)
             for name, value in params.items():
                 c.mav.param_set_send(s, 1, name.encode(), float(value), mav.MAV_PARAM_TYPE_REAL32)
+            for name in REPORTED_PARAMS:
+                c.mav.param_request_read_send(s, 1, name.encode(), -1)
         pos = [None] * n
+        ground = [0.0] * n
         boot = [0] * n
 
         def pump() -> None:
@@ -118,9 +132,12 @@ def run(a) -> dict:
                     if t == "GLOBAL_POSITION_INT":
                         boot[i] = m.time_boot_ms
                         pos[i] = (m.lat / 1e7, m.lon / 1e7)
+                        ground[i] = math.hypot(m.vx, m.vy) / 100.0
                         log["ekf"][i].append((w, m.time_boot_ms, m.lat, m.lon))
                     elif t == "SIMSTATE":
                         log["truth"][i].append((w, boot[i], m.lat, m.lng))
+                    elif t == "PARAM_VALUE":
+                        log["params_read"][i][m.param_id] = m.param_value
                     elif t == "POSITION_TARGET_GLOBAL_INT":
                         log["targets_reported"][i].append((w, m.type_mask, m.lat_int, m.lon_int, m.vx, m.vy))
                     elif t in ("STATUSTEXT", "COMMAND_ACK", "HEARTBEAT"):
@@ -176,13 +193,11 @@ def run(a) -> dict:
             for i, (c, s) in enumerate(zip(conns, sysids)):
                 v = cmds[i].speed_m_s
                 if a.mode == "vel":
-                    la = max(a.lookahead, a.lookahead_s * v)
-                    tx, ty, _, _ = point_at(paths[i], prog[i].s + la)
                     lat, lon = pos[i]
                     x, y = p.field.to_metric(lon, lat)
-                    ex, ey = tx - float(x), ty - float(y)
-                    d = math.hypot(ex, ey) or 1.0
-                    ve, vn = v * ex / d, v * ey / d
+                    vx, vy = velocity_target(paths[i], prog[i], float(x), float(y), v, guidance,
+                                             ground[i] if a.ff_ground_speed else None)
+                    ve, vn = vx * cg + vy * sg, vy * cg - vx * sg
                     tlat = tlon = 0
                 else:
                     sx, sy, ux, uy = point_at(paths[i], s_at_time(paths[i], state.t))
@@ -271,6 +286,7 @@ def analyse(log: dict) -> dict:
     out["robot_tau_end"] = [round(float(t), 1) for t in clock[-1][2]]
     reported = [sorted({r[1] for r in rr}) for rr in log["targets_reported"]]
     out["reported_type_masks"] = reported
+    out["params_read"] = log.get("params_read")
     return out
 
 
@@ -283,12 +299,20 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--speedup", type=float, default=2.0)
     ap.add_argument("--duration", type=float, default=300.0)
     ap.add_argument("--first-instance", type=int, default=20)
-    ap.add_argument("--params", default=str(ROOT / "missions/params/rover-tracking.parm"))
+    ap.add_argument("--params", default=str(ROOT / "missions/params/rover-guided.parm"),
+                    help="parameter files set before driving, comma-separated")
     ap.add_argument("--rate", type=float, default=10.0, help="targets per vehicle second")
     ap.add_argument("--gain", type=float, default=0.5)
     ap.add_argument("--lead", type=float, default=2.0)
-    ap.add_argument("--lookahead", type=float, default=1.5, help="vel mode: pursuit distance at least (m)")
-    ap.add_argument("--lookahead-s", type=float, default=1.0, help="vel mode: pursuit distance per m/s (s)")
+    g = Guidance()
+    ap.add_argument("--lookahead", type=float, default=g.lookahead_m, help="vel mode: correction distance at least (m)")
+    ap.add_argument("--lookahead-s", type=float, default=g.lookahead_s, help="vel mode: correction distance per m/s (s)")
+    ap.add_argument("--heading-p", type=float, default=g.heading_p,
+                    help="vel mode: Rover's ATC_STR_ANG_P for the curvature feed-forward; 0 = pure pursuit")
+    ap.add_argument("--lead-s", type=float, default=g.lead_s, help="vel mode: tangent and curvature read this far ahead (s)")
+    ap.add_argument("--curve-m", type=float, default=g.curve_m, help="vel mode: tangent/curvature half-window (m)")
+    ap.add_argument("--ff-ground-speed", action=argparse.BooleanOptionalAction, default=True,
+                    help="vel mode: curvature feed-forward at the measured ground speed (else the commanded one)")
     ap.add_argument("--save", default=None)
     ap.add_argument("--load", default=None)
     a = ap.parse_args(argv)

@@ -241,7 +241,7 @@ def cmd_drive(args: argparse.Namespace) -> int:
         if not state_file.is_file():
             raise InputError(f"{state_file}: no stopped drive to resume (give --state FILE)")
         resume = DriveState.from_json(state_file.read_text(), str(state_file))
-    options = DriveOptions(command=args.command, rate_hz=args.rate, formation_limit_m=args.formation_limit,
+    options = DriveOptions(command=args.command, steer=args.steer, rate_hz=args.rate, formation_limit_m=args.formation_limit,
                            separation_limit_m=args.separation_limit, force=args.force, timeout_s=args.timeout,
                            params=params, max_items=args.max_items, limit_s=args.stop_after)
     live = sys.stderr.isatty() and not args.json
@@ -372,6 +372,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--command", choices=("guided", "auto"), default="guided",
                    help="guided (default): velocity targets from the plan at one fleet clock, formation kept; "
                         "auto: the uploaded missions in AUTO, watched but not corrected (open loop)")
+    s.add_argument("--steer", choices=("heading", "turn-rate"), default="heading",
+                   help="guided: heading (default; Rover's heading controller, curvature fed forward) or "
+                        "turn-rate (Rover's steering-rate controller); see README \"Driving the fleet\"")
     s.add_argument("--rate", type=float, default=10.0, help="control steps a vehicle second (default 10)")
     s.add_argument("--formation-limit", type=_limit("formation"), metavar="M|off",
                    help="stop every robot when a formation error passes M metres (default d/2)")

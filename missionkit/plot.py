@@ -15,6 +15,16 @@ def _rings(ax, geom, **style) -> None:
             ax.plot(x, y, **style)
 
 
+def _png(fig, dpi: int) -> bytes:
+    import matplotlib.pyplot as plt
+
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=dpi)
+    plt.close(fig)
+    return buf.getvalue()
+
+
 def _draw(ax, plan: FleetPlan, zoom: bool) -> None:
     _rings(ax, plan.field.polygon, color="black", lw=1.2)
     _rings(ax, plan.working_area, color="tab:green", lw=0.8, ls="--")
@@ -64,11 +74,7 @@ def plan_png(plan: FleetPlan, dpi: int = 120) -> bytes:
     zoom.set_xlim(x0, x1)
     zoom.set_ylim(y0, y1)
     zoom.set_title("one headland: robots (colours), virtual robot (dash-dot)")
-    fig.tight_layout()
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=dpi)
-    plt.close(fig)
-    return buf.getvalue()
+    return _png(fig, dpi)
 
 
 def drive_png(plan: FleetPlan, x: np.ndarray, y: np.ndarray, title: str, dpi: int = 120) -> bytes:
@@ -105,8 +111,4 @@ def drive_png(plan: FleetPlan, x: np.ndarray, y: np.ndarray, title: str, dpi: in
     zoom.set_xlim(cx - r, cx + r)
     zoom.set_ylim(cy - r, cy + r)
     zoom.set_title("a turn: planned (grey dashes), driven (colours)")
-    fig.tight_layout()
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=dpi)
-    plt.close(fig)
-    return buf.getvalue()
+    return _png(fig, dpi)

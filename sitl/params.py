@@ -34,6 +34,8 @@ ROVER_DEFAULTS: tuple[tuple[str, float, int], ...] = (
     ("ATC_DECEL_MAX", 0.0, REAL32),
     ("ATC_TURN_MAX_G", 0.6, REAL32),
     ("ATC_STR_RAT_MAX", 120.0, REAL32),
+    ("ATC_STR_ANG_P", 2.0, REAL32),
+    ("ATC_STR_ACC_MAX", 120.0, REAL32),
     ("ATC_STR_RAT_P", 0.2, REAL32),
     ("ATC_STR_RAT_I", 0.2, REAL32),
     ("ATC_STR_RAT_FF", 0.2, REAL32),

@@ -26,8 +26,12 @@ from sitl import fixture, launch_sitl
 from sitl import vehicle_state as vs
 
 QUICK = dict(init_seconds=0.2, gps_fix_s=0.3, prearm_s=0.3, ekf_ready_s=0.4, home_delay_s=0.0)
-SPEEDUP = 8.0
+SPEEDUP = 5.0
 REAL = fixture.wants_real_sitl()
+# Real SITL's rover steers as fast as Rover asks, and the heading law (the default) keeps formation best
+# there; the mocks' robots are held to the fleet file's steering-rate limit, where Rover's heading
+# controller lags and the turn-rate law keeps formation best (README "Driving the fleet").
+STEER = "heading" if REAL else "turn-rate"
 
 
 def small_plan(fleet: Fleet, length: float = 50.0, width: float = 12.0):
@@ -102,7 +106,7 @@ def test_guided_drive_keeps_the_formation_that_open_loop_breaks():
     with autopilots_for(p) as (p, vehicles):
         open_loop = drive(p, DriveOptions(command="auto", formation_limit_m=math.inf, separation_limit_m=math.inf))
     with autopilots_for(p) as (p, vehicles):
-        kept = drive(p, DriveOptions(command="guided"))
+        kept = drive(p, DriveOptions(command="guided", steer=STEER))
         modes = [mode_of(v) for v in vehicles]
     assert open_loop.result == "completed", open_loop.reason
     assert open_loop.summary["formation_error_m"]["max"] > 2 * d, open_loop.summary
@@ -136,7 +140,7 @@ def test_start_is_one_burst_and_every_robot_moves_at_once():
     seconds of the others."""
     p = small_plan(local_fleet())
     with autopilots_for(p) as (p, vehicles):
-        out = drive(p, DriveOptions(limit_s=8.0))
+        out = drive(p, DriveOptions(limit_s=8.0, steer=STEER))
     assert out.result == "stopped" and "time limit" in out.reason
     assert out.summary["start_spread_ms"][0] < 50.0
     moving = []
@@ -205,7 +209,7 @@ def test_every_stop_condition_stops_every_robot_in_hold(case):
     p = small_plan(local_fleet())
     with autopilots_for(p) as (p, vehicles):
         fault = Fault(lambda: action(vehicles))
-        out = drive(p, DriveOptions(**limits), status=fault)
+        out = drive(p, DriveOptions(steer=STEER, **limits), status=fault)
         hold = [v.mode for v in vehicles]
     assert out.result == "stopped", out.reason
     assert expected in out.reason, out.reason
@@ -227,12 +231,12 @@ def test_ctrl_c_stops_every_robot_and_resume_completes_from_where_they_stopped(t
         raise KeyboardInterrupt
 
     with autopilots_for(p) as (p, vehicles):
-        out = drive(p, DriveOptions(), status=Fault(interrupt, after_calls=2))
+        out = drive(p, DriveOptions(steer=STEER), status=Fault(interrupt, after_calls=2))
         assert out.result == "stopped" and "Ctrl-C" in out.reason
         assert [v.mode for v in vehicles] == [vs.HOLD] * 3
         saved = DriveState.from_json(out.state.to_json(), "state")
         assert all(s > 5.0 for s in saved.reached_m.values()), saved
-        again = drive(p, DriveOptions(), resume=saved)
+        again = drive(p, DriveOptions(steer=STEER), resume=saved)
     assert again.result == "completed", again.reason
     first = again.log.column("progress_m")[0]
     for i, r in enumerate(p.fleet.robots):
@@ -249,7 +253,7 @@ def test_split_missions_hold_at_each_part_end_upload_the_next_and_complete():
     assert parts
     with autopilots_for(p, max_items=25) as (p, vehicles):
         lines = []
-        out = drive(p, DriveOptions(max_items=25), say=lines.append)
+        out = drive(p, DriveOptions(max_items=25, steer=STEER), say=lines.append)
         stored = [[(i.seq, i.command, i.x, i.y) for i in v.mission_items[1:]] for v in vehicles]
     assert out.result == "completed", out.reason
     assert out.summary["parts"] >= 2
@@ -307,7 +311,8 @@ def test_cli_drive_log_and_json_summary_are_recomputed_from_the_csv_files(tmp_pa
         text = text.replace(f"tcp:127.0.0.1:{5760 + 10 * k}", r.connection)
     fleet_file.write_text(text)
     code = main(["drive", "--field", str(field), "--fleet", str(fleet_file), "--sitl", "--speedup", str(SPEEDUP),
-                 "--log", str(tmp_path / "log"), "--json", "--state", str(tmp_path / "state.json")])
+                 "--log", str(tmp_path / "log"), "--json", "--state", str(tmp_path / "state.json"),
+                 "--steer", STEER])
     summary = json.loads(capsys.readouterr().out)
     assert code == 0, summary
     assert summary == json.loads((tmp_path / "log/summary.json").read_text())

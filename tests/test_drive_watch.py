@@ -122,7 +122,7 @@ def test_on_a_circle_the_turn_rate_is_speed_times_curvature():
 
 
 @given(st.floats(0.05, 1.0), st.floats(0.3, 3.0))
-def test_the_integral_is_bounded_and_held_off_the_passes(offset, speed):
+def test_the_integral_is_bounded_and_held_at_rest(offset, speed):
     idx = path_index(straight())
     p = locate(idx, 10.0, offset, None, 30.0)
     assert integrate(0.0, p, 0.1, speed) == pytest.approx(0.1 * offset)
@@ -131,6 +131,4 @@ def test_the_integral_is_bounded_and_held_off_the_passes(offset, speed):
         total = integrate(total, p, 0.1, speed)
     assert total == pytest.approx(Steering().max_integral_m_s)
     assert integrate(0.1, p, 0.1, 0.1) == 0.1
-    turn = path_index(circle())
-    q = locate(turn, 0.5, 0.2, None, 30.0)
-    assert integrate(0.1, q, 0.1, speed) == 0.1
+    assert integrate(0.0, locate(idx, 10.0, -offset, None, 30.0), 0.1, speed) == pytest.approx(-0.1 * offset)

@@ -3,12 +3,15 @@
 The control law, per step, from every robot's progress measured at fleet time T (τᵢ: the plan time
 robot i has reached; sᵢ: its arc length), commanding the next dt seconds:
 
-1. Robot i's target speed is its planned speed at T plus `gain_1_s` times its along-track lag
-   `s_i(T) − sᵢ` (metres its plan is ahead of it; negative when the robot leads), so a robot behind
-   speeds up and one ahead slows down; a robot at its path's end is stopped.
+1. Robot i's target speed is its planned speed at T + `response_s` (Rover answers a speed command
+   that late) plus `gain_1_s` times its along-track lag `s_i(T) − sᵢ` (metres its plan is ahead of
+   it; negative when the robot leads), so a robot behind speeds up and one ahead slows down; a robot
+   at its path's end is stopped.
 2. The target is held within `max_accel · dt` of the last command, then clamped to [0, max speed].
-3. T advances by dt, but not beyond `min τᵢ + max_lead_s` nor past the plan's end, and never
-   backwards: the clock waits for the slowest robot.
+3. T advances by dt, but not beyond `min τᵢ + max_lead_s`, nor beyond the plan time at which any
+   robot would be more than `max_lead_m` metres behind its plan (when given), nor past the plan's
+   end, and never backwards: the clock waits for the slowest robot. Counted in metres, the wait
+   lets a slow robot (in the inside of a turn) lag a little longer than a fast one.
 """
 from __future__ import annotations
 
@@ -17,7 +20,7 @@ from typing import Sequence
 
 import numpy as np
 
-from missionkit.drive.progress import PathIndex, Progress, s_at_time, speed_at_time
+from missionkit.drive.progress import PathIndex, Progress, plan_time_at, s_at_time, speed_at_time
 
 
 @dataclass(frozen=True)
@@ -29,14 +32,19 @@ class ClockLimits:
     max_accel_m_s2: tuple[float, ...]
     gain_1_s: float = 0.5
     max_lead_s: float = 2.0
+    max_lead_m: float | None = None
+    response_s: float = 0.0
 
     def __post_init__(self) -> None:
         if len(self.max_speed_m_s) != len(self.max_accel_m_s2):
             raise ValueError(f"limits: {len(self.max_speed_m_s)} max speeds but {len(self.max_accel_m_s2)} accelerations")
         if not all(v > 0 for v in self.max_speed_m_s) or not all(a > 0 for a in self.max_accel_m_s2):
             raise ValueError("limits: every max speed and acceleration must be positive")
-        if not self.gain_1_s >= 0 or not self.max_lead_s >= 0:
-            raise ValueError(f"limits: gain_1_s ({self.gain_1_s}) and max_lead_s ({self.max_lead_s}) must be ≥ 0")
+        if not self.gain_1_s >= 0 or not self.max_lead_s >= 0 or not self.response_s >= 0:
+            raise ValueError(f"limits: gain_1_s ({self.gain_1_s}), max_lead_s ({self.max_lead_s}) and response_s "
+                             f"({self.response_s}) must be ≥ 0")
+        if self.max_lead_m is not None and not self.max_lead_m > 0:
+            raise ValueError(f"limits: max_lead_m must be > 0 or None, got {self.max_lead_m}")
 
 
 @dataclass(frozen=True)
@@ -81,7 +89,7 @@ def step(state: ClockState, progresses: Sequence[Progress], dt: float, limits: C
     s = np.array([p.s for p in progresses])
     end_t = max(p.t[-1] for p in paths)
     t = state.t
-    planned = np.array([speed_at_time(p, t) for p in paths])
+    planned = np.array([speed_at_time(p, t + limits.response_s) for p in paths])
     lag_m = np.array([s_at_time(p, t) for p in paths]) - s
     done = np.array([p.s >= path.length_m for p, path in zip(progresses, paths)])
     target = np.where(done, 0.0, planned + limits.gain_1_s * lag_m)
@@ -90,5 +98,8 @@ def step(state: ClockState, progresses: Sequence[Progress], dt: float, limits: C
     speed = np.clip(np.clip(target, last - step_max, last + step_max), 0.0, np.asarray(limits.max_speed_m_s))
 
     commands = tuple(Command(float(v), float(vp), float(tau_i - t)) for v, vp, tau_i in zip(speed, planned, tau))
-    t_next = max(t, min(t + dt, float(tau.min()) + limits.max_lead_s, end_t))
+    cap = float(tau.min()) + limits.max_lead_s
+    if limits.max_lead_m is not None:
+        cap = min(cap, min(plan_time_at(p, pr.s + limits.max_lead_m) for p, pr in zip(paths, progresses)))
+    t_next = max(t, min(t + dt, cap, end_t))
     return ClockState(t=t_next, commands=tuple(float(v) for v in speed)), commands

@@ -27,8 +27,8 @@ class Guidance:
     `heading_p` Rover's ATC_STR_ANG_P (1/s; 0 for pure pursuit), `lead_s` the delay aimed ahead of and
     `curve_m` the half-width of the window the tangent and curvature are measured over (m)."""
 
-    lookahead_m: float = 1.5
-    lookahead_s: float = 1.0
+    lookahead_m: float = 1.0
+    lookahead_s: float = 0.7
     heading_p: float = 2.0
     lead_s: float = 0.2
     curve_m: float = 0.3

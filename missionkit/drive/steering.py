@@ -39,20 +39,21 @@ class Steering:
 
 def integrate(integral_m_s: float, progress: Progress, dt: float, speed_m_s: float,
               steering: Steering = Steering()) -> float:
-    """The cross-track integral after dt seconds more at `progress`, bounded; held while nearly at rest and
-    off the passes, where an offset is a transient (and a robot near its steering limit would wind it up)."""
-    if speed_m_s < 0.3 or progress.segment != "pass":
+    """The cross-track integral after dt seconds more at `progress`, bounded; held while nearly at rest."""
+    if speed_m_s < 0.2:
         return integral_m_s
     bound = steering.max_integral_m_s
     return min(max(integral_m_s + progress.cross_track_m * dt, -bound), bound)
 
 
 def turn_rate(index: PathIndex, progress: Progress, yaw_rad: float, speed_m_s: float,
-              steering: Steering = Steering(), integral_m_s: float = 0.0) -> float:
+              steering: Steering = Steering(), integral_m_s: float = 0.0,
+              ground_speed_m_s: float | None = None) -> float:
     """Turn rate (rad/s, counter-clockwise in the plan's frame) for a robot matched at `progress`, heading
-    `yaw_rad` (counter-clockwise from +x), driving at `speed_m_s`, with cross-track integral
-    `integral_m_s` (the module's law)."""
-    v = max(speed_m_s, 0.0)
+    `yaw_rad` (counter-clockwise from +x), commanded `speed_m_s`, with cross-track integral
+    `integral_m_s` (the module's law). The feed-forward v·κ uses `ground_speed_m_s` when given: Rover
+    turns at the rate asked whatever its speed, and its speed lags the command."""
+    v = max(speed_m_s if ground_speed_m_s is None else ground_speed_m_s, 0.0)
     path_heading, _ = tangent_curvature(index, progress.s, steering.curve_m)
     _, kappa = tangent_curvature(index, progress.s + v * steering.lead_s, steering.curve_m)
     theta = math.remainder(yaw_rad - path_heading, math.tau)

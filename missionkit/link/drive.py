@@ -59,7 +59,7 @@ class DriveOptions:
     Stop limits of None are the fleet's d/2; `off` (math.inf) never stops for that reason."""
 
     command: str = "guided"
-    steer: str = "turn-rate"
+    steer: str = "heading"
     rate_hz: float = 10.0
     formation_limit_m: float | None = None
     separation_limit_m: float | None = None
@@ -73,7 +73,9 @@ class DriveOptions:
     guidance: Guidance = Guidance()
     steering: Steering = Steering()
     gain_1_s: float = 1.0
-    max_lead_s: float = 0.15
+    max_lead_s: float = 0.5
+    max_lead_m: float | None = 0.15
+    response_s: float = 0.3
     params: dict = field(default_factory=dict)
     max_items: int | None = None
     retries: int = 2
@@ -260,7 +262,8 @@ class FleetDrive:
             silent_s=options.silent_s)
         self.clock_limits = fleet_clock.ClockLimits((fleet.vehicle.max_speed_m_s,) * self.n,
                                                     (fleet.vehicle.max_accel_m_s2,) * self.n,
-                                                    gain_1_s=options.gain_1_s, max_lead_s=options.max_lead_s)
+                                                    gain_1_s=options.gain_1_s, max_lead_s=options.max_lead_s,
+                                                    max_lead_m=options.max_lead_m, response_s=options.response_s)
         self.part_end_t = [self._part_end(k) for k in range(1, self.parts + 1)]
         self.north, self.east = self._grid_axes()
         self.jobs: list[DriveJob] = []
@@ -277,6 +280,7 @@ class FleetDrive:
         self.start_spread_ms: list[float] = []
         self.completed = [False] * self.n
         self.xte_integral = [0.0] * self.n
+        self.formed = False
         self.last_status = 0.0
 
     # ---- plan-side helpers (pure) ----
@@ -430,8 +434,12 @@ class FleetDrive:
 
     def _vehicle_params(self) -> dict[str, float]:
         """Parameters that make Rover able to do what the plan asks, unless --params sets them: GUIDED
-        velocity targets are capped at WP_SPEED, so it is the fleet's speed limit."""
-        return {"WP_SPEED": float(self.fleet.vehicle.max_speed_m_s), **self.o.params}
+        velocity targets are capped at WP_SPEED, so it is the fleet's speed limit; the heading law's
+        feed-forward assumes Rover's heading gain ATC_STR_ANG_P is the one it divides by."""
+        wanted = {"WP_SPEED": float(self.fleet.vehicle.max_speed_m_s)}
+        if self.o.command == "guided" and self.o.steer == "heading":
+            wanted["ATC_STR_ANG_P"] = self.o.guidance.heading_p
+        return {**wanted, **self.o.params}
 
     def _check_missions(self, part: int) -> None:
         """The mission on board equals part `part` of the plan's, or is uploaded and verified (with the
@@ -552,6 +560,7 @@ class FleetDrive:
                     mav.MAV_CMD_COMPONENT_ARM_DISARM, lambda j: True)
         now = time.monotonic()
         self._measure_progress(now)
+        self.formed = False
         if self.state is None:
             self.state = fleet_clock.start([p for p in self.progress])
         else:
@@ -648,15 +657,17 @@ class FleetDrive:
         velocity whose direction Rover's heading controller follows (`heading`). At rest it still says which
         way the path goes, at a speed that does not move it."""
         v = max(v, 1e-3)
+        ground = math.hypot(j.fix.vn, j.fix.ve)
         if self.o.steer == "turn-rate" and j.telemetry.heading_deg is not None:
             h = math.radians(j.telemetry.heading_deg)
             gx, gy = self._to_grid(math.cos(h), math.sin(h))
             omega = turn_rate(self.paths[i], self.progress[i], math.atan2(gy, gx), v, self.o.steering,
-                              self.xte_integral[i])
+                              self.xte_integral[i], ground_speed_m_s=ground)
             return mav.MAVLink_set_position_target_global_int_message(
                 0, j.robot.sysid, j.component, mav.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, SPEED_AND_TURN_RATE, 0, 0, 0.0,
                 v, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -omega)
-        vx, vy = velocity_target(self.paths[i], self.progress[i], xy[0], xy[1], v, self.o.guidance)
+        vx, vy = velocity_target(self.paths[i], self.progress[i], xy[0], xy[1], v, self.o.guidance,
+                                 ground_speed_m_s=ground)
         vn, ve = self._to_true(vx, vy)
         return mav.MAVLink_set_position_target_global_int_message(
             0, j.robot.sysid, j.component, mav.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, VELOCITY_ONLY, 0, 0, 0.0,
@@ -671,8 +682,13 @@ class FleetDrive:
         lon = [j.fix.lon if j.fix else None for j in self.jobs]
         silent = [self._silent_s(j, now) for j in self.jobs]
         texts = [j.take_texts() for j in self.jobs]
+        limits = self.limits
+        if limits.formation_m is not None and not self.formed:
+            # after a resume or a part's hold the robots may stand apart; the line is re-formed first
+            self.formed = bool(fe.max() < limits.formation_m)
+            limits = replace(limits, formation_m=None)
         stops = stop_reasons(self.names, [j.telemetry for j in self.jobs], silent, x, y, fe, lat, lon,
-                             driving, self.limits, texts)
+                             driving, limits, texts)
         for j in self.jobs:
             if j.lost is not None:
                 stops.insert(0, Stop(j.robot.name, f"connection lost: {j.lost}", j.fix.lat if j.fix else None,
