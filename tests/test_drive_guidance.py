@@ -14,7 +14,7 @@ from missionkit.drive.progress import PathIndex, Progress, locate, path_index
 from missionkit.planner.trajectory import Trajectory
 
 RADIUS_M = 5.0
-PURE_PURSUIT = Guidance(heading_p=0.0)
+PURE_PURSUIT = Guidance(lookahead_m=1.5, lookahead_s=1.0, heading_p=0.0)
 
 
 def trajectory(x: np.ndarray, y: np.ndarray, speed: float = 2.0) -> Trajectory:
