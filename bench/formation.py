@@ -32,7 +32,7 @@ from pymavlink import mavutil  # noqa: E402
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from missionkit.drive.progress import locate, path_index  # noqa: E402
+from missionkit.drive.progress import Progress, locate, path_index  # noqa: E402
 from missionkit.drive.record import percentiles  # noqa: E402
 from missionkit.field import load_field  # noqa: E402
 from missionkit.fleet import Robot, load_fleet  # noqa: E402
@@ -78,13 +78,17 @@ def truth_figures(p, out: DriveResult) -> dict:
     n = x.shape[1]
     sep = min(float(np.hypot(x[:, i] - x[:, j], y[:, i] - y[:, j]).min()) for i in range(n) for j in range(i + 1, n))
     xte = {"pass": [], "turn": [], "connection": []}
+    start = out.log.column("progress_m")[ok][0] if ok.any() else np.zeros(len(p.robots))
     for i, traj in enumerate(p.robots):
         idx = path_index(traj)
-        prev = None
+        s0 = float(start[i])
+        prev = Progress(s0, 0.0, 0.0, "pass", 0, s0)
         for xi, yi in zip(x[:, i], y[:, i]):
             prev = locate(idx, float(xi), float(yi), prev, 6.0)
             xte[prev.segment].append(prev.cross_track_m)
+    settled = pair[np.argmax(pair.max(axis=1) < 0.5):] if (pair.max(axis=1) < 0.5).any() else pair
     return {"formation_error_m": percentiles(pair).as_dict(), "min_separation_m": round(sep, 3),
+            "formation_error_once_formed_m": percentiles(settled).as_dict(),
             **{f"cross_track_{k}_m": percentiles(np.array(v)).as_dict() for k, v in xte.items() if v}}
 
 
@@ -178,6 +182,7 @@ def one(p, a, command: str, fault: str | None = None) -> dict:
                    "completed": [r["completed"] for r in out.summary["robots"]],
                    "duration_s": out.summary.get("duration_s"), "planned_duration_s": out.summary.get("planned_duration_s"),
                    "start_spread_ms": out.summary.get("start_spread_ms"), "hold_ms": out.summary.get("hold_ms"),
+                   "brake_ms": out.summary.get("brake_ms"),
                    "fleet_clock_s": out.summary.get("fleet_clock_s"),
                    "reported": {k: out.summary.get(k) for k in ("formation_error_m", "min_separation_m", "cross_track_m")},
                    "truth": truth_figures(q, out), "wall_s": round(time.monotonic() - t0, 1)}

@@ -46,6 +46,7 @@ STREAM_HZ = {mav.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: 20.0, mav.MAVLINK_MSG_ID_HE
 DONE_M = 0.5          # a robot within this of its path's end, and stopped, has completed
 STOPPED_M_S = 0.1
 COMMAND_RETRY_S = 0.25
+WAITING_SAY_S = 5.0      # wall seconds between the lines saying what the preflight still waits for
 BRAKE_S = 0.6            # vehicle seconds of braking along the paths before HOLD, on a stop
 BRAKE_SHARE = 0.8        # of max_accel, for stopping at a path's or a part's end
 BRAKE_RESPONSE_S = 0.4   # how long Rover's speed takes to answer a command, measured on SITL and the mock
@@ -56,7 +57,10 @@ _GEOD = Geod(ellps="WGS84")
 class DriveOptions:
     """How to drive. `command`: `guided` streams velocity targets from the plan at the fleet clock
     (formation kept); `auto` runs the uploaded missions in AUTO and only watches (open loop).
-    Stop limits of None are the fleet's d/2; `off` (math.inf) never stops for that reason."""
+    Stop limits of None are the fleet's d/2; `off` (math.inf) never stops for that reason. A robot
+    must stand within `max_distance_m` and `max_heading_deg` of its mission's start; on a resume,
+    within `resume_*` of its path where it came to rest (a robot stopped in HOLD coasts straight on
+    and may leave a turn), from where GUIDED brings it back onto its path."""
 
     command: str = "guided"
     steer: str = "heading"
@@ -66,6 +70,8 @@ class DriveOptions:
     silent_s: float = 1.0
     max_distance_m: float = 2.0
     max_heading_deg: float = 20.0
+    resume_distance_m: float = 5.0
+    resume_heading_deg: float = 60.0
     force: bool = False
     timeout_s: float = 10.0
     ready_timeout_s: float = 120.0
@@ -476,6 +482,11 @@ class FleetDrive:
         if self.resume is None and self.part == 1:
             s = mission_start(self._items(1)[self.names[i]])
             return s.lat, s.lon, s.heading_deg
+        j = self.jobs[i] if i < len(self.jobs) else None
+        if j is not None and j.fix is not None and self.progress[i] is not None:
+            # where it came to rest on its own path, found forward of where it was last seen
+            x, y = self._position(j, time.monotonic())
+            self.progress[i] = locate(self.paths[i], x, y, self.progress[i], WINDOW_M)
         s = self.progress[i].s if self.progress[i] is not None else 0.0
         x, y, ux, uy = point_at(self.paths[i], s)
         lon, lat = self.plan.field.to_wgs84(x, y)
@@ -498,6 +509,7 @@ class FleetDrive:
 
         end = time.monotonic() + self.o.ready_timeout_s
         heard_by = time.monotonic() + self.o.timeout_s
+        told = time.monotonic()
         reasons: list[str] = []
         while True:
             self._pump(0.25)
@@ -506,14 +518,19 @@ class FleetDrive:
             for i, j in enumerate(self.jobs):
                 lat, lon, hdg = self._start_pose(i)
                 silent_after = max(self.o.silent_s, 1.5) / max(self.rate, 1e-3)
+                distance, heading = ((self.o.resume_distance_m, self.o.resume_heading_deg) if resumed
+                                     else (self.o.max_distance_m, self.o.max_heading_deg))
                 reasons += preflight(j.robot.name, j.telemetry, now, MissionStart(lat, lon, hdg), True,
-                                     self.o.force or resumed, self.o.max_distance_m, self.o.max_heading_deg,
+                                     self.o.force or resumed, distance, heading,
                                      silent_after_s=silent_after,
                                      start_label="where it stopped" if resumed else "its mission's start")
             if not reasons and all(j.first_fix and j.fix.wall - j.first_fix.wall > 0.5 for j in self.jobs):
                 return
             if now > end or (now > heard_by and any(j.telemetry.heartbeat_at is None for j in self.jobs)):
                 raise _Failed("not ready: " + "; ".join(reasons))
+            if reasons and now - told > WAITING_SAY_S:
+                told = now
+                self.say("waiting for: " + "; ".join(reasons))
 
     def _burst(self, what: str, send: Callable[[DriveJob], None], command: int,
                ok: Callable[[DriveJob], bool], wait_s: float = 3.0) -> list[float]:
@@ -794,7 +811,7 @@ class FleetDrive:
         if missing:
             self.lines.append(f"no HOLD acknowledged by {', '.join(missing)}")
 
-    def _settle(self, vehicle_s: float = 5.0) -> None:
+    def _settle(self, vehicle_s: float = 12.0) -> None:
         """Follow the robots while they brake to a stop, so that the progress saved for a resume is where
         they came to rest, not where the stop began."""
         if self.state is None or not self.jobs:
