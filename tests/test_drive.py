@@ -74,7 +74,19 @@ def gcs(vehicle) -> object:
 
 
 def mode_of(vehicle) -> int:
-    return vehicle.mode
+    """The vehicle's mode: the mock's own, or real SITL's next HEARTBEAT read over its SERIAL0."""
+    if hasattr(vehicle, "mode"):
+        return vehicle.mode
+    c = mavutil.mavlink_connection(vehicle.connection, source_system=250, source_component=190)
+    try:
+        deadline = time.monotonic() + 10.0
+        while time.monotonic() < deadline:
+            m = c.recv_match(type="HEARTBEAT", blocking=True, timeout=1.0)
+            if m is not None and m.get_srcSystem() == vehicle.sysid and m.autopilot != 8:
+                return m.custom_mode
+        raise TimeoutError(f"{vehicle.connection}: no HEARTBEAT")
+    finally:
+        c.close()
 
 
 def formation_from_log(p, csv_dir: Path) -> dict:
