@@ -195,6 +195,11 @@ def one(p, a, command: str, fault: str | None = None) -> dict:
                         stack.enter_context(restart(q, fleet, a, a.fault_robot, out))
                     again = drive(q, replace(options, limit_s=a.resume_for),
                                   resume=out.state, say=None if a.quiet else lambda s: print("  " + s, flush=True))
+                if a.log and again.log is not None:
+                    d = Path(a.log) / f"{command}-resume"
+                    d.mkdir(parents=True, exist_ok=True)
+                    for i, name in enumerate(again.log.names):
+                        (d / f"{name}.csv").write_text(again.log.csv_text(i))
                 figures["resume"] = {"result": again.result, "reason": again.reason,
                                      "duration_s": again.summary.get("duration_s"),
                                      "start_spread_ms": again.summary.get("start_spread_ms"),
