@@ -45,6 +45,7 @@ class PlanSettings:
     headland_m: float | None = None
     waypoint_tolerance_m: float = 0.1
     max_mission_items: int = 655
+    work_headland: bool = True
 
 
 @dataclass(frozen=True)
@@ -188,7 +189,7 @@ def _yaml_error(source: str, exc: yaml.YAMLError) -> str:
 _VEHICLE_REQUIRED = ("wheelbase_m", "max_steer_deg", "max_steer_rate_deg_s", "max_speed_m_s", "working_width_m")
 _VEHICLE_OPTIONAL = ("max_accel_m_s2", "max_lateral_accel_m_s2")
 _PLAN_OPTIONAL = (
-    "max_steer_deg", "maneuver", "turn", "headland_m", "waypoint_tolerance_m", "max_mission_items",
+    "max_steer_deg", "maneuver", "turn", "headland_m", "waypoint_tolerance_m", "max_mission_items", "work_headland",
 )
 _ROBOT_KEYS = ("name", "sysid", "connection")
 
@@ -303,7 +304,13 @@ class _Parser:
             headland_m=headland_m,
             waypoint_tolerance_m=self.number(p, "plan", "waypoint_tolerance_m", _positive, _METRES, 0.1),
             max_mission_items=self.integer(p.get("max_mission_items", 655), "plan.max_mission_items", 3, None),
+            work_headland=self.flag(p.get("work_headland", True), "plan.work_headland"),
         )
+
+    def flag(self, value: object, name: str) -> bool:
+        if not isinstance(value, bool):
+            self.fail(name, f"must be true or false, got {_show(value)}")
+        return value
 
     def signing(self, data: object) -> Signing:
         s = self.mapping(data, "signing", ("key_env",), ())

@@ -90,13 +90,9 @@ def test_no_continuous_direction_falls_back_and_says_so(fleet_n4):
     field = metric_field(ring.difference(box(x0, y0 - 5, x0 + 250, y0 + 5)))
     d = search_direction(field.polygon, field.polygon.buffer(-5), 4.0)
     assert not d.continuous and d.qualifying_rotations == 0 and d.discontinuous_passes > 0
-    try:
-        p = plan(field, fleet_n4)
-    except InputError as e:
-        assert "discontinuity" in str(e) and "\n" not in str(e)
-    else:
-        assert any("no driving direction" in w for w in p.warnings)
-        assert p.passes.count > 0
+    p = plan(field, fleet_n4)
+    assert any("no single driving direction" in w and f"{len(p.cells)} cells" in w for w in p.warnings)
+    assert len(p.cells) > 1 and p.pass_count > 0
 
 
 def test_fallback_loses_least_pass_length():

@@ -35,8 +35,9 @@ STEER = "heading" if REAL else "turn-rate"
 
 
 def small_plan(fleet: Fleet, length: float = 50.0, width: float = 12.0):
-    """Two turns of a paper-n3 fleet: a 50 x 12 m rectangle, about 75 s of plan."""
-    return plan(metric_field(rectangle(length, width, 30.0)), fleet)
+    """Two turns of a paper-n3 fleet: a 50 x 12 m rectangle, about 75 s of plan (passes only: the
+    headland rounds would triple the drive and test nothing more about driving)."""
+    return plan(metric_field(rectangle(length, width, 30.0)), fleet.with_plan(work_headland=False))
 
 
 def local_fleet(name: str = "paper-n3") -> Fleet:

@@ -16,6 +16,7 @@ from missionkit.errors import InputError
 from missionkit.field import load_field
 from missionkit.fleet import Robot, Vehicle
 from missionkit.planner.formation import turn_dynamics
+from missionkit.planner.coverage import coverage
 from missionkit.planner.plan import RAMP_DS_M, plan
 from missionkit.constraints import virtual_robot
 
@@ -160,25 +161,23 @@ def near_convex(draw):
 
 @settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(poly=near_convex(), n=st.integers(1, 10), cap=st.sampled_from([None, 12.0, 18.0]))
-def test_random_fields_and_fleets_are_admissible(poly, n, cap):
+def test_random_fields_and_fleets_are_planned_whole_and_admissible(poly, n, cap):
     if not poly.is_valid or poly.area < 8000 or poly.geom_type != "Polygon":
         return
     if not lonlat_of(poly).is_valid:
         with pytest.raises(InputError, match="invalid polygon"):
             metric_field(poly)  # a near-degenerate outline that the lon/lat round trip made self-intersect
         return
-    try:
-        p = plan(metric_field(poly), make_fleet(n, cap=cap))
-    except InputError as e:
-        assert "no" in str(e)  # e.g. a sliver no fleet pass fits in: refused, never wrong
-        return
+    p = plan(metric_field(poly), make_fleet(n, cap=cap))  # one robot of 1 m always fits: never refused
     assert_admissible(p)
+    cov = coverage(p.field.polygon, list(p.robots), p.fleet.vehicle.working_width_m)
+    assert cov.overlap <= 0.08, (cov, p.warnings)
+    assert cov.field >= 0.85, (cov, p.warnings)
 
 
-# Outlines the random-field test drew that one robot of the fleet could work, and that the planner
-# still refuses ("a pass is too short for the turns at its ends"): kept as explicit cases until the
-# whole field (short passes included) is planned. strict: they fail the suite once they plan.
-_REFUSED_BUT_WORKABLE = [
+# Outlines the random-field test drew whose passes are too short for the turns at their ends: once
+# refused, now worked in headland rounds, with a warning that says so.
+_TOO_SHORT_FOR_TURNS = [
     ([(733085.0551281554, 6581866.518351802), (733227.2400564144, 6581822.074927765),
       (733297.9427800411, 6581859.139207661), (733376.1524168696, 6582000.0)], 4, 12.0),
     ([(733399.584544894, 6582000.0), (733399.5865407595, 6582000.0), (733349.5028321662, 6582007.4813771285),
@@ -188,9 +187,13 @@ _REFUSED_BUT_WORKABLE = [
 ]
 
 
-@pytest.mark.xfail(strict=True, raises=InputError, reason="a pass too short for its turns is refused, not worked")
-@pytest.mark.parametrize("outline, n, cap", _REFUSED_BUT_WORKABLE)
-def test_fields_drawn_at_random_that_are_still_refused(outline, n, cap):
+@pytest.mark.parametrize("outline, n, cap", _TOO_SHORT_FOR_TURNS)
+def test_fields_too_short_for_the_turns_are_worked_in_rounds(outline, n, cap):
     poly = Polygon(outline)
     assert poly.is_valid and poly.area > 8000 and lonlat_of(poly).is_valid
-    assert_admissible(plan(metric_field(poly), make_fleet(n, cap=cap)))
+    p = plan(metric_field(poly), make_fleet(n, cap=cap))
+    assert_admissible(p)
+    assert any("too short for the turns" in w and "headland rounds instead" in w for w in p.warnings)
+    assert p.layout is None and p.headland_rounds > 1
+    cov = coverage(p.field.polygon, list(p.robots), p.fleet.vehicle.working_width_m)
+    assert cov.field > 0.65 and cov.overlap <= 0.05

@@ -86,26 +86,23 @@ def test_passes_stop_at_obstacles():
 
 
 @pytest.mark.parametrize("cx, cy, r", [(50, 150, 10), (10, 150, 4), (50, 40, 5), (90, 250, 3)])
-def test_obstacles_are_avoided_or_refused_clearly(cx, cy, r):
-    """Turning around obstacles is not planned: a plan either keeps every robot half a working
-    width off the obstacle, or is refused with a message that names the obstacle."""
+def test_obstacles_are_driven_around(cx, cy, r):
+    """A field with an obstacle is planned: every robot keeps half a working width off it on every
+    sample, and the round around it with the passes split at it work the field once."""
     import shapely
 
-    from missionkit.errors import InputError
+    from missionkit.planner.coverage import coverage
 
     x0, y0 = MONTOLDRE_L93
     hole = Point(x0 + cx, y0 + cy).buffer(r)
     field = metric_field(box(x0, y0, x0 + 100, y0 + 300).difference(hole))
     assert field.holes == 1
-    try:
-        p = plan(field, make_fleet(4))
-    except InputError as e:
-        assert "obstacle" in str(e)
-        return
+    p = plan(field, make_fleet(4))
     grown = shapely.Polygon(p.field.polygon.interiors[0]).buffer(0.5 - 1e-3)
     for robot in p.robots:
         assert not shapely.contains_xy(grown, robot.x, robot.y).any()
-    assert any("obstacle" in w for w in p.warnings)
+    cov = coverage(p.field.polygon, list(p.robots), 1.0)
+    assert cov.field >= 0.9 and cov.overlap <= 0.05, (cov, p.warnings)
 
 
 def test_headland_that_swallows_the_field_is_an_input_error():
@@ -115,11 +112,15 @@ def test_headland_that_swallows_the_field_is_an_input_error():
         working_area(box(0, 0, 20, 20), 15.0, "tiny")
 
 
-def test_samples_are_marked_pass_or_turn(fleet_n4):
+def test_samples_are_marked_pass_turn_headland_or_transit(fleet_n4):
     p = plan(load_field("F1"), fleet_n4)
     kinds = np.array(SEGMENT_KINDS)[p.virtual.segment]
-    assert set(kinds) == {"pass", "turn"}
+    assert set(kinds) == {"pass", "turn", "headland", "transit"}
     assert (p.virtual.curvature[kinds == "pass"] == 0).all()
-    # passes alternate with turns: one more run of pass samples than of turn samples
-    runs = np.flatnonzero(np.diff(p.virtual.segment.astype(int)) != 0)
-    assert len(runs) == 2 * len(p.layout.turns)
+    # the mainland first, passes alternating with turns; then a transit before each headland round
+    mainland = np.flatnonzero(kinds == "transit")[0]
+    assert set(kinds[:mainland]) == {"pass", "turn"} and set(kinds[mainland:]) == {"headland", "transit"}
+    runs = np.flatnonzero(np.diff(p.virtual.segment[:mainland].astype(int)) != 0)
+    assert len(runs) == 2 * (sum(1 for leg in p.legs if leg.kind == "pass") - 1)
+    rounds = np.flatnonzero(np.diff((kinds[mainland:] == "headland").astype(int)) == 1)
+    assert len(rounds) == p.headland.rounds

@@ -1,4 +1,5 @@
-"""How much the fleet covers, and how close its robots come to each other."""
+"""What the fleet works: every robot's working width along its worked segments (passes and headland
+rounds), the share of the field covered, the area worked more than once, and how close robots come."""
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -6,24 +7,47 @@ from itertools import combinations
 
 import numpy as np
 import shapely
+from shapely.geometry.base import BaseGeometry
 
-from missionkit.planner.layout import Layout, strips
+from missionkit.planner.trajectory import SEGMENT_KINDS, WORKED_KINDS, Trajectory
+
+_WORKED = np.array([SEGMENT_KINDS.index(k) for k in WORKED_KINDS])
 
 
 @dataclass(frozen=True)
 class Coverage:
-    """Fractions of the working area and of the field swept by the robots' working widths on the
-    passes, and the smallest distance between two robots' centres at the same time stamp."""
+    """Shares of the field worked at least once and more than once (overlap: the worked areas'
+    sum less their union, so ground worked three times counts twice), and the fleet's closest
+    approach between two robots at the same time stamp."""
 
-    working_area: float
     field: float
-    swept_m2: float
+    overlap: float
+    worked_m2: float
+    overlap_m2: float
+    by_kind_m2: dict[str, float]
     min_separation_m: float
 
 
-def swept_area(layout: Layout, offsets: np.ndarray, width_m: float):
-    """Union of every robot's working width along its driven passes."""
-    return shapely.union_all(np.concatenate([strips(layout.endpoints(float(o)), width_m) for o in offsets]))
+def worked_runs(traj: Trajectory) -> list[tuple[str, np.ndarray]]:
+    """Maximal runs of samples whose intervals are of one worked kind, as (kind, (k, 2) points)."""
+    seg = traj.segment[:-1]
+    worked = np.isin(seg, _WORKED)
+    change = np.flatnonzero(np.diff(np.concatenate([[-1], np.where(worked, seg, 255).astype(int), [-1]])) != 0)
+    runs = []
+    for a, b in zip(change[:-1], change[1:]):
+        if worked[a]:
+            runs.append((SEGMENT_KINDS[int(seg[a])], np.column_stack([traj.x[a : b + 1], traj.y[a : b + 1]])))
+    return runs
+
+
+def swaths(trajs: list[Trajectory], width_m: float) -> list[tuple[str, BaseGeometry]]:
+    """Each worked run buffered by half the working width, square-ended."""
+    out = []
+    for t in trajs:
+        for kind, pts in worked_runs(t):
+            if len(pts) >= 2:
+                out.append((kind, shapely.buffer(shapely.linestrings(pts), width_m / 2, cap_style="flat", quad_segs=2)))
+    return out
 
 
 def min_separation(xs: list[np.ndarray], ys: list[np.ndarray]) -> float:
@@ -34,13 +58,22 @@ def min_separation(xs: list[np.ndarray], ys: list[np.ndarray]) -> float:
     return best
 
 
-def coverage(layout: Layout, field, offsets: np.ndarray, width_m: float, xs: list[np.ndarray], ys: list[np.ndarray]) -> Coverage:
-    """Coverage of the working area and of the field, and the fleet's minimum separation."""
-    swept = swept_area(layout, offsets, width_m)
-    work = layout.working_area
+def coverage(field: BaseGeometry, trajs: list[Trajectory], width_m: float) -> Coverage:
+    """Coverage of the field by the worked segments of every robot, and the overlap."""
+    parts = swaths(trajs, width_m)
+    geoms = np.array([g for _, g in parts], dtype=object)
+    clipped = shapely.intersection(geoms, field) if len(geoms) else geoms
+    union = shapely.union_all(clipped) if len(geoms) else shapely.Polygon()
+    total = float(shapely.area(clipped).sum()) if len(geoms) else 0.0
+    by_kind: dict[str, float] = {}
+    for (kind, _), g in zip(parts, clipped):
+        by_kind[kind] = by_kind.get(kind, 0.0) + float(g.area)
+    area = float(field.area)
     return Coverage(
-        working_area=float(swept.intersection(work).area / work.area),
-        field=float(swept.intersection(field).area / field.area),
-        swept_m2=float(swept.area),
-        min_separation_m=min_separation(xs, ys) if len(xs) > 1 else float("inf"),
+        field=float(union.area / area),
+        overlap=float((total - union.area) / area),
+        worked_m2=float(union.area),
+        overlap_m2=float(total - union.area),
+        by_kind_m2=by_kind,
+        min_separation_m=min_separation([t.x for t in trajs], [t.y for t in trajs]) if len(trajs) > 1 else float("inf"),
     )

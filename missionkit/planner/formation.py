@@ -6,10 +6,11 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+import shapely
 
 from missionkit.constraints import VirtualRobot, clothoid_sharpness
 from missionkit.fleet import Fleet
-from missionkit.planner.trajectory import Trajectory
+from missionkit.planner.trajectory import SEGMENT_KINDS, Trajectory
 
 
 @dataclass(frozen=True)
@@ -108,3 +109,17 @@ def check_robot(traj: Trajectory, wheelbase_m: float) -> RobotCheck:
         max_accel_m_s2=float(accel.max(initial=0.0)),
         max_curvature_jump_1_m=float(np.abs(np.diff(traj.curvature)).max(initial=0.0)),
     )
+
+
+def label_work(traj: Trajectory, mainland) -> Trajectory:
+    """The robot's own pass samples that lie outside the mainland relabelled `turn`: there it drives
+    over the headland (worked later, by the rounds) with its implement up."""
+    seg = traj.segment.copy()
+    on_pass = np.flatnonzero(seg[:-1] == SEGMENT_KINDS.index("pass"))
+    if len(on_pass) and not mainland.is_empty:
+        mx = 0.5 * (traj.x[on_pass] + traj.x[on_pass + 1])
+        my = 0.5 * (traj.y[on_pass] + traj.y[on_pass + 1])
+        out = on_pass[~shapely.contains_xy(mainland, mx, my)]
+        seg[out] = SEGMENT_KINDS.index("turn")
+        seg[-1] = seg[-2]
+    return Trajectory(traj.name, traj.x, traj.y, traj.heading, traj.curvature, traj.speed, traj.t, seg)

@@ -1,37 +1,66 @@
 """plan(field, fleet) -> FleetPlan: the whole planning pipeline as one pure function."""
 from __future__ import annotations
 
+import math
 from collections import Counter
 from dataclasses import dataclass
 
 import numpy as np
 from pyproj import Geod
+import shapely
 from shapely.geometry import Polygon
+from shapely.geometry.polygon import orient
+from shapely.ops import polylabel
 from shapely.geometry.base import BaseGeometry
 
 from missionkit.constraints import VirtualRobot, virtual_robot
 from missionkit.errors import InputError
 from missionkit.field import Field
 from missionkit.fleet import Fleet
-from missionkit.planner.clothoid import Piece, chain, line, sample_pieces
 from missionkit.planner.direction import Direction, search_direction
-from missionkit.planner.formation import RobotCheck, TurnDynamics, check_robot, offset_trajectory, turn_dynamics
+from missionkit.planner.formation import RobotCheck, TurnDynamics, check_robot, label_work, offset_trajectory, turn_dynamics
+from missionkit.planner.headland_generator import Headland, headland_for, ring_regions
+from missionkit.planner.headland_generator.paths import round_loops
+from missionkit.planner.decomposition import decompose
+from missionkit.planner.path_planning.ring import ring_path
+from missionkit.planner.route_planning.transit import order_cells, transit
 from missionkit.planner.headland import direction_area, headland_estimate
 from missionkit.planner.layout import Layout, clearance_violation, plan_layout
 from missionkit.planner.passes import Passes
-from missionkit.planner.speed import ramp_length, speed_profile, time_stamps
+from missionkit.planner.route_planning import mainland_legs, work_marks
+from missionkit.planner.route_planning.headland import fleet_clearance, headland_legs
+from missionkit.planner.sampling import RAMP_DS_M, Leg, route_trajectory
 from missionkit.planner.trajectory import SEGMENT_KINDS, Trajectory
 
 _GEOD = Geod(ellps="WGS84")
-_PASS = SEGMENT_KINDS.index("pass")
-_TURN = SEGMENT_KINDS.index("turn")
-TURN_DS_M = 0.1
-RAMP_DS_M = 0.25
+
+
+@dataclass(frozen=True, eq=False)
+class CellPlan:
+    """One cell of the field: its outline, driving direction, passes and U-turns (None when the cell
+    is worked in headland rounds alone), its headland and the legs that work it, in driving order."""
+
+    polygon: Polygon
+    direction: Direction
+    layout: Layout | None
+    headland: Headland
+    legs: tuple[Leg, ...]
+    notes: tuple[str, ...]
+
+    @property
+    def start(self) -> tuple[float, float, float]:
+        return self.legs[0].start
+
+    @property
+    def end(self) -> tuple[float, float, float]:
+        return self.legs[-1].end
 
 
 @dataclass(frozen=True, eq=False)
 class FleetPlan:
-    """Everything planned for one field and one fleet: the virtual robot's trajectory and each robot's."""
+    """Everything planned for one field and one fleet: the cells, the virtual robot's trajectory
+    through all of them and each robot's. `layout`, `headland` and `direction` are the main cell's
+    (the one with most passes)."""
 
     field: Field
     fleet: Fleet
@@ -41,24 +70,51 @@ class FleetPlan:
     headland_auto: bool
     direction: Direction
     azimuth_deg: float
-    layout: Layout
+    cells: tuple[CellPlan, ...]
+    transits_m: tuple[float, ...]
+    legs: tuple[Leg, ...]
     virtual: Trajectory
     robots: tuple[Trajectory, ...]
     checks: tuple[RobotCheck, ...]
     warnings: tuple[str, ...]
 
     @property
-    def working_area(self) -> BaseGeometry:
-        """The area inside the headland that the fleet works: its strips along the driven passes."""
-        return self.layout.working_area
+    def main_cell(self) -> CellPlan:
+        return max(self.cells, key=lambda c: (c.layout.passes.count if c.layout else -1, c.polygon.area))
 
     @property
-    def passes(self) -> Passes:
-        return self.layout.passes
+    def layout(self) -> Layout | None:
+        return self.main_cell.layout
+
+    @property
+    def headland(self) -> Headland:
+        return self.main_cell.headland
+
+    @property
+    def mainland(self) -> BaseGeometry:
+        """Where the passes work: every cell's field inside its headland rounds."""
+        return shapely.union_all([c.headland.mainland for c in self.cells])
+
+    @property
+    def working_area(self) -> BaseGeometry:
+        """The area the passes sweep: one strip of the fleet's width along each driven pass."""
+        return shapely.union_all([c.layout.working_area for c in self.cells if c.layout is not None])
+
+    @property
+    def passes(self) -> Passes | None:
+        return self.layout.passes if self.layout is not None else None
+
+    @property
+    def pass_count(self) -> int:
+        return sum(c.layout.passes.count for c in self.cells if c.layout is not None)
+
+    @property
+    def headland_rounds(self) -> int:
+        return max(c.headland.rounds for c in self.cells)
 
     @property
     def turn_counts(self) -> dict[str, int]:
-        counts = Counter(t.kind for t in self.layout.turns)
+        counts = Counter(t.kind for c in self.cells if c.layout is not None for t in c.layout.turns)
         return {k: counts.get(k, 0) for k in ("loop", "flat", "shifted")}
 
 
@@ -71,73 +127,86 @@ def true_azimuth(field: Field, direction: Direction) -> float:
     return float(az % 180.0)
 
 
-def _split_for_ramps(pieces: list[Piece], poses: np.ndarray, kinds: list[int], ramp: float):
-    """Cut straights so that their ends, where the speed ramps, can be sampled densely."""
-    out_p, out_pose, out_k, dense = [], [], [], []
-    for p, pose, k in zip(pieces, poses[:-1], kinds):
-        curved = p.k0 != 0 or p.sigma != 0
-        if curved or ramp <= 0:
-            out_p.append(p), out_pose.append(pose), out_k.append(k), dense.append(curved)
-            continue
-        r = min(ramp, p.length / 2)
-        lengths = [r, p.length - 2 * r, r]
-        offset = 0.0
-        for i, ln in enumerate(lengths):
-            if ln <= 1e-12:
-                offset += ln
-                continue
-            out_p.append(line(ln)[0])
-            out_pose.append((pose[0] + offset * np.cos(pose[2]), pose[1] + offset * np.sin(pose[2]), pose[2]))
-            out_k.append(k)
-            dense.append(i != 1)
-            offset += ln
-    return out_p, np.vstack([np.asarray(out_pose), poses[-1:]]), np.asarray(out_k), np.asarray(dense)
+def _rounds_to_fill(cell: BaseGeometry, width: float) -> int:
+    """Rounds of `width` that reach the middle of a cell (its inscribed circle's centre)."""
+    centre = polylabel(cell, tolerance=0.1)
+    return max(1, math.ceil(cell.exterior.distance(centre) / width - 1e-9))
 
 
-def virtual_trajectory(layout: Layout, dyn: TurnDynamics, cruise: float, accel: float) -> Trajectory:
-    """Sample the passes and turns, exactly (Fresnel), and give every sample its speed and time."""
-    ends = layout.endpoints()
-    pieces: list[Piece] = []
-    poses: list[np.ndarray] = []
-    kinds: list[int] = []
-    for j, (a, b) in enumerate(ends):
-        heading = float(np.arctan2(b[1] - a[1], b[0] - a[0]))
-        pieces.append(Piece(0.0, 0.0, float(np.hypot(*(b - a)))))
-        poses.append(np.array([a[0], a[1], heading]))
-        kinds.append(_PASS)
-        if j < len(layout.turns):
-            turn = layout.turns[j]
-            tp = list(turn.pieces)
-            if tp:
-                pieces += tp
-                poses += list(chain(tp, *turn.start)[:-1])
-                kinds += [_TURN] * len(tp)
-    last = ends[-1]
-    poses.append(np.array([last[1, 0], last[1, 1], np.arctan2(*(last[1] - last[0])[::-1])]))
-    ramp = ramp_length(cruise, dyn.turn_speed_m_s, accel)
-    pieces, pose_arr, kind_arr, dense = _split_for_ramps(pieces, np.asarray(poses), kinds, ramp)
-    curved = np.array([p.k0 != 0 or p.sigma != 0 for p in pieces])
-    ds = np.where(curved, TURN_DS_M, np.where(dense, RAMP_DS_M, np.inf))
-    smp = sample_pieces(pieces, pose_arr, ds)
-    lengths = np.array([p.length for p in pieces])
-    starts = np.concatenate([[0.0], np.cumsum(lengths)])
-    v = speed_profile(smp["s"], starts[:-1][curved], starts[1:][curved], cruise, dyn.turn_speed_m_s, accel)
-    return Trajectory(
-        name="virtual",
-        x=smp["x"],
-        y=smp["y"],
-        heading=smp["heading"],
-        curvature=smp["curvature"],
-        speed=v,
-        t=time_stamps(smp["s"], v),
-        segment=kind_arr[smp["piece"]].astype(np.uint8),
-    )
+def _plan_cell(cell: Polygon, direction: Direction, label: str, fleet: Fleet, dyn: TurnDynamics, cruise: float,
+               requested: float | None, first: float, safety: float) -> CellPlan:
+    """Passes and U-turns across one cell (§II-D, II-E), then its headland rounds; a cell too
+    small or too narrow for the fleet's U-turns is worked in rounds alone."""
+    d = fleet.vehicle.working_width_m
+    spacing = fleet.n * d
+    offsets = np.asarray(fleet.offsets_m)
+    kappa, sigma = dyn.curvature_1_m, dyn.sharpness_1_m2
+    notes: list[str] = []
+    try:
+        layout = plan_layout(cell, label, direction, spacing, dyn, fleet.plan.turn, cruise, offsets, d / 2,
+                             requested, first, safety)
+    except InputError as e:
+        if requested is not None:
+            raise
+        layout = None
+        notes.append(f"{e}: worked in headland rounds instead")
+    legs: list[Leg] = []
+    if layout is not None:
+        ends = np.concatenate([layout.endpoints(float(o)).reshape(-1, 2) for o in offsets])
+        headland = headland_for(cell, spacing, ends, layout.working_area) if fleet.plan.work_headland \
+            else Headland(cell, spacing, 0, cell)
+        legs = mainland_legs(layout, work_marks(layout, offsets, headland.mainland))
+    else:
+        headland = Headland(cell, spacing, _rounds_to_fill(cell, spacing), Polygon())
+    if headland.rounds:
+        clear = fleet_clearance(cell.buffer(-d / 2 - 1e-3), offsets)
+        loops, skipped = round_loops(ring_regions(cell, spacing, headland.rounds), clear, kappa, sigma)
+        inner = next((r for r in reversed(loops) if r), None)
+        if legs or inner:
+            pose = legs[-1].end if legs else inner[0][0]
+            round_legs, missed = headland_legs(pose, loops, clear, kappa, sigma)
+            legs += round_legs
+            if skipped or missed:
+                notes.append(f"{label}: {skipped + len(missed)} headland ring(s) left unworked: too small to drive "
+                             "round, or no transit reaches them")
+    if not legs:
+        raise InputError(f"{label}: too small or too narrow for even one robot of the fleet to work")
+    return CellPlan(cell, direction, layout, headland, tuple(legs), tuple(notes))
+
+
+def _cell_route(cells: list[CellPlan], field: BaseGeometry, fleet: Fleet, dyn: TurnDynamics,
+                name: str) -> tuple[list[CellPlan], list[Leg], list[float]]:
+    """The cells in driving order and the transits between them, inside the field."""
+    order = order_cells([c.start for c in cells], [c.end for c in cells])
+    d = fleet.vehicle.working_width_m
+    spacing = fleet.n * d
+    clear = fleet_clearance(field.buffer(-d / 2 - 1e-3), np.asarray(fleet.offsets_m))
+    loop = None
+    legs: list[Leg] = list(cells[order[0]].legs)
+    lengths: list[float] = []
+    for i, j in zip(order[:-1], order[1:]):
+        if loop is None:
+            outline = orient(field.buffer(-spacing / 2 - 1e-3, join_style="mitre", mitre_limit=10.0), sign=1.0)
+            part = max(getattr(outline, "geoms", [outline]), key=lambda g: g.area)
+            ring = ring_path(np.asarray(part.exterior.coords)[:-1], None, dyn.curvature_1_m, dyn.sharpness_1_m2, clear)
+            loop = (ring.start, ring.pieces)
+        last = cells[i].legs[-1]
+        behind = last.pieces if last.kind == "headland" else ()
+        path = transit(cells[i].end, cells[j].start, loop, clear, dyn.curvature_1_m, dyn.sharpness_1_m2, behind)
+        if path is None:
+            raise InputError(f"{name}: no transit keeps the fleet inside the field from cell {i + 1} to cell {j + 1}")
+        legs.append(Leg("transit", cells[i].end, path))
+        lengths.append(float(sum(p.length for p in path)))
+        legs += list(cells[j].legs)
+    return [cells[k] for k in order], legs, lengths
 
 
 def plan(field: Field, fleet: Fleet, headland_m: float | None = None) -> FleetPlan:
-    """Plan the fleet's coverage of a field in formation: direction (§II-E), passes spaced n·d,
-    continuous-curvature U-turns (§II-D), the smallest headland keeping every robot inside the
-    field (when auto), and each robot's parallel trajectory at its own speed."""
+    """Plan the fleet's coverage of a whole field in formation: cells that one driving direction
+    crosses each (§II-E per cell), passes spaced n·d with continuous-curvature U-turns (§II-D) in
+    the shallowest headland that keeps every robot inside, then headland rounds along the boundary
+    and around obstacles, transits inside the field, and each robot's parallel trajectory at its
+    own speed (eq. 10, 13)."""
     if fleet.plan.maneuver != "formation":
         raise InputError(
             f"{fleet.source}: plan.maneuver: {fleet.plan.maneuver!r} is not planned yet; only 'formation' is"
@@ -148,26 +217,36 @@ def plan(field: Field, fleet: Fleet, headland_m: float | None = None) -> FleetPl
     requested = headland_m if headland_m is not None else fleet.plan.headland_m
     spacing = fleet.n * d
     cruise = vr.cruise_speed_m_s
-    mode = fleet.plan.turn
     first = headland_estimate(vr) if requested is None else requested
-    direction = search_direction(field.polygon, direction_area(Polygon(field.polygon.exterior), first), spacing)
+
+    def search(p: Polygon) -> Direction:
+        return search_direction(p, direction_area(Polygon(p.exterior), first), spacing)
+
+    whole = search(field.polygon)
+    if field.polygon.buffer(-d / 2).is_empty:
+        raise InputError(f"{field.name}: too small or too narrow for even one robot of the fleet to work")
+    split = decompose(field.polygon, spacing, lambda p: whole if p.equals(field.polygon) else search(p), spacing)
     offsets = np.asarray(fleet.offsets_m)
     inner = field.polygon.buffer(-d / 2 + 1e-6)
     safety = 0.02
+    fallback: list[str] = []
     for _ in range(4):
         try:
-            layout = plan_layout(field.polygon, field.name, direction, spacing, dyn, mode, cruise, offsets, d / 2,
-                                 requested, first, safety)
+            cells = [_plan_cell(c, direction, field.name if len(split) == 1 else f"{field.name} cell {k + 1}",
+                                fleet, dyn, cruise, requested, first, safety) for k, (c, direction) in enumerate(split)]
+            cells, legs, transits_m = _cell_route(cells, field.polygon, fleet, dyn, field.name)
         except InputError as e:
-            if field.holes:
-                raise InputError(f"{e} ({field.holes} obstacle(s) in the field: passes stop at them, but turning "
-                                 "around obstacles is not planned yet)") from None
-            if direction.continuous:
+            if len(split) == 1:
                 raise
-            raise InputError(f"{e} (no driving direction crosses this field without a discontinuity: "
-                             "split it into simpler parts)") from None
-        virtual = virtual_trajectory(layout, dyn, cruise, fleet.vehicle.max_accel_m_s2)
-        robots = tuple(offset_trajectory(virtual, r.name, o) for r, o in zip(fleet.robots, fleet.offsets_m))
+            fallback = [f"{e}: worked as one cell along {whole.grid_azimuth_deg:.0f}° (grid) instead, "
+                        "passes clipped at obstacles and discontinuities"]
+            split = ((field.polygon, whole),)
+            cells = [_plan_cell(field.polygon, whole, field.name, fleet, dyn, cruise, requested, first, safety)]
+            cells, legs, transits_m = _cell_route(cells, field.polygon, fleet, dyn, field.name)
+        virtual = route_trajectory(legs, dyn.turn_speed_m_s, cruise, fleet.vehicle.max_accel_m_s2)
+        mainland = shapely.union_all([c.headland.mainland for c in cells])
+        robots = tuple(label_work(offset_trajectory(virtual, r.name, o), mainland)
+                       for r, o in zip(fleet.robots, fleet.offsets_m))
         worst = max(clearance_violation(inner, r.x, r.y) for r in robots)
         if worst == 0 or requested is not None:
             break
@@ -177,27 +256,24 @@ def plan(field: Field, fleet: Fleet, headland_m: float | None = None) -> FleetPl
             f"{field.name}: a robot would come {worst:.3f} m closer to the field boundary than half a working width"
             + ("; use headland_m: auto" if requested is not None else "")
         )
-    warnings = []
-    if not direction.continuous:
-        warnings.append(
-            f"{field.name}: no driving direction crosses the working area without a discontinuity; "
-            f"using {direction.grid_azimuth_deg:.0f}° (grid), where {direction.discontinuous_passes} "
-            f"passes lose {direction.lost_length_m:.1f} m in all"
-        )
-    if field.holes:
-        warnings.append(
-            f"{field.name}: {field.holes} obstacle(s): passes are clipped around them, the fleet is not routed around them"
-        )
+    warnings = fallback + [n for c in cells for n in c.notes]
+    if len(cells) > 1:
+        warnings.append(f"{field.name}: no single driving direction crosses the field without a discontinuity: "
+                        f"worked in {len(cells)} cells, each with its own direction and headland rounds")
+    main = max(cells, key=lambda c: (c.layout.passes.count if c.layout else -1, c.polygon.area))
+    depths = [c.layout.headland_m for c in cells if c.layout is not None]
     return FleetPlan(
         field=field,
         fleet=fleet,
         robot=vr,
         dynamics=dyn,
-        headland_m=float(layout.headland_m),
+        headland_m=float(max(depths, default=0.0)),
         headland_auto=requested is None,
-        direction=direction,
-        azimuth_deg=true_azimuth(field, direction),
-        layout=layout,
+        direction=main.direction,
+        azimuth_deg=true_azimuth(field, main.direction),
+        cells=tuple(cells),
+        transits_m=tuple(transits_m),
+        legs=tuple(legs),
         virtual=virtual,
         robots=robots,
         checks=tuple(check_robot(r, fleet.vehicle.wheelbase_m) for r in robots),

@@ -5,7 +5,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-SEGMENT_KINDS = ("pass", "turn", "connection")
+SEGMENT_KINDS = ("pass", "turn", "connection", "headland", "transit")
+WORKED_KINDS = ("pass", "headland")
 
 
 @dataclass(frozen=True, eq=False)

@@ -12,7 +12,8 @@ plan:                          # how the virtual robot at the fleet centre is pl
   # (the paper ran F5 and F6 with n = 3 "independently during the maneuvers"; formation is what missionkit plans today)
   maneuver: formation          # formation | realign-during | realign-before | independent
   turn: auto                   # headland turn: auto | loop | flat | shifted
-  headland_m: auto             # headland width (m); auto = chosen by the planner
+  headland_m: auto             # headland width (m) the U-turns use; auto = the shallowest that fits
+  work_headland: true          # after the mainland, work the headland in rounds along the boundary
   waypoint_tolerance_m: 0.1    # largest distance between the mission polyline and the planned curve (m)
   max_mission_items: 655       # most mission items one robot's autopilot can hold
 robots:                        # left to right, looking along the driving direction; sysid = MAVLink system id
