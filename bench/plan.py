@@ -1,5 +1,7 @@
-"""Benchmark: median wall time of missionkit.plan() on F1-F6 with the paper's fleets and on
-synthetic rectangles of 1, 10 and 100 ha, with the number of trajectory samples.
+"""Benchmark: median wall time of missionkit.plan() (the whole field: cells, passes, U-turns,
+headland rounds, transits) on F1-F6 with the paper's fleets, on synthetic rectangles of 1, 10 and
+100 ha and on an L-shaped field and one with an obstacle, with the coverage of the field, the
+double-worked area and the number of trajectory samples.
 
 Run: python bench/plan.py [--runs N]
 """
@@ -10,11 +12,13 @@ import statistics
 import time
 
 import numpy as np
+import shapely
 from pyproj import Transformer
-from shapely.geometry import Polygon
+from shapely.geometry import Point, Polygon, box
 
 import missionkit
 from missionkit.field import field_from_lonlat
+from missionkit.planner.coverage import coverage
 
 PAPER = [("F1", "paper-n4"), ("F2", "paper-n4"), ("F3", "paper-n8"), ("F4", "paper-n8"), ("F5", "paper-n3"), ("F6", "paper-n3")]
 
@@ -30,6 +34,14 @@ def rectangle_field(hectares: float, aspect: float = 2.5, azimuth: float = 17.0)
     inv = Transformer.from_crs("EPSG:2154", "EPSG:4326", always_xy=True)
     pts = [inv.transform(*p) for p in (c - u - v, c + u - v, c + u + v, c - u + v)]
     return field_from_lonlat(Polygon(pts), name=f"rect-{hectares:g}ha", source="<bench>", crs="EPSG:2154")
+
+
+def shaped_field(name: str, poly: Polygon):
+    """A field near Montoldre whose outline in Lambert-93 is `poly`, offsets in metres."""
+    inv = Transformer.from_crs("EPSG:2154", "EPSG:4326", always_xy=True)
+    moved = shapely.transform(poly, lambda xy: np.column_stack(inv.transform(xy[:, 0] + 733200.0,
+                                                                            xy[:, 1] + 6582000.0)))
+    return field_from_lonlat(moved, name=name, source="<bench>", crs="EPSG:2154")
 
 
 def measure(field, fleet, runs: int) -> tuple[float, object]:
@@ -48,11 +60,16 @@ def main() -> None:
     args = ap.parse_args()
     cases = [(missionkit.load_field(f), missionkit.load_fleet(fl)) for f, fl in PAPER]
     cases += [(rectangle_field(ha), missionkit.load_fleet(fl)) for ha in (1, 10, 100) for fl in ("paper-n4", "paper-n8")]
-    print(f"{'field':<12} {'n':>2} {'area ha':>8} {'passes':>6} {'turns':>5} {'samples':>8} {'median ms':>10} {'ms/pass':>8}")
+    shaped = [shaped_field("L-shape", box(0, 0, 200, 160).difference(box(100, 80, 200, 160))),
+              shaped_field("obstacle", box(0, 0, 100, 300).difference(Point(50, 150).buffer(10)))]
+    cases += [(f, missionkit.load_fleet("paper-n4")) for f in shaped]
+    print(f"{'field':<12} {'n':>2} {'area ha':>8} {'cells':>5} {'passes':>6} {'rounds':>6} {'samples':>8} "
+          f"{'covered':>8} {'overlap':>8} {'median ms':>10}")
     for field, fleet in cases:
         ms, p = measure(field, fleet, args.runs)
-        print(f"{field.name:<12} {fleet.n:>2} {field.area_ha:>8.2f} {p.passes.count:>6} {len(p.layout.turns):>5} "
-              f"{len(p.virtual.x):>8} {ms:>10.1f} {ms / p.passes.count:>8.2f}")
+        cov = coverage(p.field.polygon, list(p.robots), fleet.vehicle.working_width_m)
+        print(f"{field.name:<12} {fleet.n:>2} {field.area_ha:>8.2f} {len(p.cells):>5} {p.pass_count:>6} "
+              f"{p.headland_rounds:>6} {len(p.virtual.x):>8} {cov.field:>8.1%} {cov.overlap:>8.1%} {ms:>10.1f}")
 
 
 if __name__ == "__main__":

@@ -6,6 +6,7 @@ import io
 import numpy as np
 
 from missionkit.planner.plan import FleetPlan
+from missionkit.planner.trajectory import SEGMENT_KINDS
 
 
 def _rings(ax, geom, **style) -> None:
@@ -25,12 +26,26 @@ def _png(fig, dpi: int) -> bytes:
     return buf.getvalue()
 
 
+_STYLE = {"pass": {}, "headland": {"alpha": 0.55}, "turn": {"color": "0.55"}, "connection": {"color": "0.55"},
+          "transit": {"color": "tab:red", "ls": ":"}}
+
+
+def _by_kind(ax, traj, colour: str, lw: float) -> None:
+    """One robot's path, a line per run of one segment kind: passes and headland rounds in the
+    robot's colour (rounds lighter), turns grey, transits red dotted."""
+    seg = traj.segment
+    cuts = np.flatnonzero(np.diff(seg.astype(int)) != 0) + 1
+    for a, b in zip(np.concatenate([[0], cuts]), np.concatenate([cuts, [len(seg)]])):
+        style = {"color": colour, "lw": lw, **_STYLE[SEGMENT_KINDS[int(seg[a])]]}
+        ax.plot(traj.x[a : b + 1], traj.y[a : b + 1], **style)
+
+
 def _draw(ax, plan: FleetPlan, zoom: bool) -> None:
     _rings(ax, plan.field.polygon, color="black", lw=1.2)
-    _rings(ax, plan.working_area, color="tab:green", lw=0.8, ls="--")
+    _rings(ax, plan.headland.mainland, color="tab:green", lw=0.8, ls="--")
     colours = [f"C{i % 10}" for i in range(plan.fleet.n)]
     for traj, colour in zip(plan.robots, colours):
-        ax.plot(traj.x, traj.y, color=colour, lw=0.6 if zoom else 0.3)
+        _by_kind(ax, traj, colour, 0.6 if zoom else 0.3)
     ax.plot(plan.virtual.x, plan.virtual.y, color="black", lw=0.8, ls="-." if zoom else "-")
     ax.set_aspect("equal")
     ax.set_xlabel("x (m)")
@@ -42,7 +57,7 @@ def _zoom_window(plan: FleetPlan) -> tuple[float, float, float, float]:
     turn = np.flatnonzero(plan.virtual.segment == 1)
     if len(turn) == 0:
         c = plan.virtual.xy()[len(plan.virtual.x) // 2]
-        r = 2 * plan.passes.spacing_m
+        r = 2 * plan.fleet.n * plan.fleet.vehicle.working_width_m
         return c[0] - r, c[0] + r, c[1] - r, c[1] + r
     breaks = np.flatnonzero(np.diff(turn) > 1)
     groups = np.split(turn, breaks + 1)
@@ -66,14 +81,14 @@ def plan_png(plan: FleetPlan, dpi: int = 120) -> bytes:
     fig, (whole, zoom) = plt.subplots(1, 2, figsize=(13, 6.5))
     _draw(whole, plan, zoom=False)
     whole.set_title(
-        f"{plan.field.name}: {plan.fleet.n} robots, {plan.passes.count} passes, "
-        f"direction {plan.azimuth_deg:.1f}° from north"
+        f"{plan.field.name}: {plan.fleet.n} robots, {plan.pass_count} passes, "
+        f"{plan.headland_rounds} headland rounds, {len(plan.cells)} cell(s), direction {plan.azimuth_deg:.1f}° from north"
     )
     _draw(zoom, plan, zoom=True)
     x0, x1, y0, y1 = _zoom_window(plan)
     zoom.set_xlim(x0, x1)
     zoom.set_ylim(y0, y1)
-    zoom.set_title("one headland: robots (colours), virtual robot (dash-dot)")
+    zoom.set_title("one headland: robots working (colours), turns (grey), transits (red), virtual robot (dash-dot)")
     return _png(fig, dpi)
 
 

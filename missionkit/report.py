@@ -7,7 +7,7 @@ from shapely.geometry.base import BaseGeometry
 import shapely
 
 from missionkit.planner.coverage import Coverage, coverage
-from missionkit.planner.plan import FleetPlan
+from missionkit.planner.plan import FleetPlan, true_azimuth
 from missionkit.planner.trajectory import SEGMENT_KINDS, Trajectory
 
 
@@ -17,9 +17,11 @@ def _r(x: float | None, nd: int = 4) -> float | None:
 
 def summary(plan: FleetPlan) -> dict:
     """The plan's key figures as a JSON-ready dict (summary.json)."""
-    vr, dyn, layout = plan.robot, plan.dynamics, plan.layout
+    vr, dyn = plan.robot, plan.dynamics
     cov = plan_coverage(plan)
-    depths = layout.depths
+    layouts = [c.layout for c in plan.cells if c.layout is not None]
+    depths = np.concatenate([lay.depths for lay in layouts]) if layouts else np.zeros(0)
+    turns = sum(len(lay.turns) for lay in layouts)
     return {
         "field": plan.field.name,
         "source": plan.field.source,
@@ -32,16 +34,25 @@ def summary(plan: FleetPlan) -> dict:
         "grid_direction_deg": round(plan.direction.grid_azimuth_deg, 3),
         "direction_continuous": plan.direction.continuous,
         "qualifying_rotations": plan.direction.qualifying_rotations,
-        "passes": plan.passes.count,
-        "pass_spacing_m": plan.passes.spacing_m,
-        "pattern": layout.pattern,
-        "turns": {**plan.turn_counts, "total": len(layout.turns)},
+        "passes": plan.pass_count,
+        "pass_spacing_m": plan.fleet.n * plan.fleet.vehicle.working_width_m,
+        "pattern": plan.layout.pattern if plan.layout is not None else "headland rounds only",
+        "turns": {**plan.turn_counts, "total": turns},
+        "cells": [cell_summary(plan, c) for c in plan.cells],
+        "transits_m": [round(t, 2) for t in plan.transits_m],
         "headland_m": round(plan.headland_m, 3),
         "headland_min_m": _r(depths.min() if len(depths) else 0.0, 3),
         "headland_auto": plan.headland_auto,
-        "working_area_ha": round(plan.working_area.area / 1e4, 4),
-        "coverage_working_area": round(cov.working_area, 5),
+        "headland_rounds": plan.headland_rounds,
+        "headland_round_width_m": plan.fleet.n * plan.fleet.vehicle.working_width_m,
+        "headland_order": "after the mainland: turns drive over the headland, the rounds work it last",
+        "mainland_ha": round(plan.mainland.area / 1e4, 4),
         "coverage_field": round(cov.field, 5),
+        "overlap_field": round(cov.overlap, 5),
+        "worked_ha": round(cov.worked_m2 / 1e4, 4),
+        "overlap_ha": round(cov.overlap_m2 / 1e4, 4),
+        "worked_by_kind_ha": {k: round(v / 1e4, 4) for k, v in sorted(cov.by_kind_m2.items())},
+        "time_by_kind_s": time_by_kind(plan.virtual),
         "min_separation_m": None if plan.fleet.n < 2 else round(cov.min_separation_m, 4),
         "duration_s": round(plan.virtual.duration_s, 2),
         "cruise_speed_m_s": vr.cruise_speed_m_s,
@@ -74,10 +85,28 @@ def summary(plan: FleetPlan) -> dict:
     }
 
 
+def cell_summary(plan: FleetPlan, cell) -> dict:
+    """One cell: its area, driving direction, passes and headland rounds."""
+    return {
+        "area_ha": round(cell.polygon.area / 1e4, 4),
+        "driving_direction_deg": round(true_azimuth(plan.field, cell.direction), 3),
+        "direction_continuous": cell.direction.continuous,
+        "passes": cell.layout.passes.count if cell.layout is not None else 0,
+        "headland_rounds": cell.headland.rounds,
+        "notes": list(cell.notes),
+    }
+
+
 def plan_coverage(plan: FleetPlan) -> Coverage:
     """Coverage figures of a plan (see planner.coverage)."""
-    return coverage(plan.layout, plan.field.polygon, np.asarray(plan.fleet.offsets_m), plan.fleet.vehicle.working_width_m,
-                    [r.x for r in plan.robots], [r.y for r in plan.robots])
+    return coverage(plan.field.polygon, list(plan.robots), plan.fleet.vehicle.working_width_m)
+
+
+def time_by_kind(traj: Trajectory) -> dict[str, float]:
+    """Seconds spent in each kind of segment (the kind of the sample each interval starts at)."""
+    dt = np.diff(traj.t)
+    return {k: round(float(dt[traj.segment[:-1] == i].sum()), 2) for i, k in enumerate(SEGMENT_KINDS)
+            if (traj.segment[:-1] == i).any()}
 
 
 CSV_HEADER = "t_s,x_m,y_m,lat,lon,heading_deg,curvature_1_m,speed_m_s,segment"
@@ -147,7 +176,9 @@ def human_summary(plan: FleetPlan, s: dict | None = None) -> str:
         f"{s['passes']} passes {s['pass_spacing_m']:g} m apart ({s['pattern']}), turns: "
         + ", ".join(f"{v} {k}" for k, v in s["turns"].items() if k != "total" and v),
         f"headland {s['headland_min_m']:.2f}-{s['headland_m']:.2f} m" + (" (auto)" if s["headland_auto"] else ""),
-        f"coverage: {100 * s['coverage_field']:.1f} % of the field, {s['duration_s'] / 60:.1f} min",
+        f"headland: {s['headland_rounds']} round(s) of {s['headland_round_width_m']:g} m after the mainland",
+        f"coverage: {100 * s['coverage_field']:.1f} % of the field, {100 * s['overlap_field']:.1f} % worked twice, "
+        f"{s['duration_s'] / 60:.1f} min",
         f"virtual robot: steer ≤ {plan.robot.max_steer_deg:.2f}°, cruise {plan.robot.cruise_speed_m_s:.2f} m/s, "
         f"turns at {s['turn_speed_m_s']:.2f} m/s, clothoid g {s['sharpness']['used_1_m2']:.4f} 1/m² "
         f"(paper eq. 20: {s['sharpness']['paper_eq20_at_vmax_1_m2']:.4f})",

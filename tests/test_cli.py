@@ -55,12 +55,14 @@ def test_plan_writes_summary_and_geojson(capsys, tmp_path):
     assert code == 0 and "F3" in out
     s = json.loads((tmp_path / "summary.json").read_text())
     for key in ("field", "crs", "area_ha", "n_robots", "driving_direction_deg", "passes", "pass_spacing_m", "headland_m",
-                "turns", "coverage_working_area", "coverage_field", "min_separation_m", "sharpness"):
+                "turns", "coverage_field", "overlap_field", "time_by_kind_s", "headland_rounds", "min_separation_m",
+                "sharpness"):
         assert key in s
     assert set(s["turns"]) >= {"loop", "flat", "shifted"}
     assert sum(v for k, v in s["turns"].items() if k != "total") == s["turns"]["total"] == s["passes"] - 1
     assert s["min_separation_m"] == pytest.approx(1.0)
-    assert 0.7 < s["coverage_field"] <= 1.0 and s["coverage_working_area"] > 0.99
+    assert s["coverage_field"] >= 0.98 and s["overlap_field"] <= 0.05
+    assert s["time_by_kind_s"]["headland"] > 0 and sum(s["time_by_kind_s"].values()) == pytest.approx(s["duration_s"], abs=0.1)
     assert s["sharpness"]["used_1_m2"] < s["sharpness"]["paper_eq20_at_vmax_1_m2"]
     for robot in s["robots"]:
         assert robot["peak_steer_rate_deg_s"] <= 45 + 1e-6
@@ -136,7 +138,7 @@ def test_plan_writes_one_csv_per_robot(capsys, tmp_path):
         lines = (tmp_path / f"{name}.csv").read_text().splitlines()
         assert lines[0] == header
         rows = [line.split(",") for line in lines[1:]]
-        assert {r[-1] for r in rows} == {"pass", "turn"}
+        assert {r[-1] for r in rows} == {"pass", "turn", "headland", "transit"}
         tables[name] = np.array([[float(v) for v in r[:-1]] for r in rows])
     t = tables["virtual"][:, 0]
     assert np.all(np.diff(t) > 0)

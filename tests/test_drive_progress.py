@@ -145,7 +145,8 @@ def test_noisy_walk_along_r1_is_monotone_and_never_matches_the_neighbouring_pass
 
 
 def test_robot_beyond_the_window_is_matched_at_its_far_end_and_the_window_catches_up(r1):
-    x, y, s = leg_point(r1, 0, 0.9)
+    leg = int(np.searchsorted(r1.s, 12.0) - 1)
+    x, y, s = leg_point(r1, leg, (12.0 - r1.s[leg]) / r1.length[leg])
     got = locate(r1, x, y, None, 5.0)
     assert got.s == pytest.approx(5.0)
     again = locate(r1, x, y, got, 5.0)

@@ -19,6 +19,12 @@ def run(capsys, *argv):
     return code, out, err
 
 
+def part(folder, robot: str, ext: str):
+    """A robot's mission file, or its first part's when the mission is split to fit the vehicle."""
+    whole = folder / f"{robot}.{ext}"
+    return whole if whole.exists() else folder / f"{robot}-1.{ext}"
+
+
 @pytest.fixture(scope="module")
 def f3_export(tmp_path_factory):
     out = tmp_path_factory.mktemp("f3")
@@ -29,7 +35,7 @@ def f3_export(tmp_path_factory):
 def test_export_writes_all_formats_for_all_robots(f3_export):
     names = {p.name for p in f3_export.iterdir()}
     for i in range(1, 9):
-        assert f"r{i}.waypoints" in names and f"r{i}.plan" in names
+        assert part(f3_export, f"r{i}", "waypoints").name in names and part(f3_export, f"r{i}", "plan").name in names
     assert {"plan.geojson", "plan.kml", "summary.json"} <= names
     s = json.loads((f3_export / "summary.json").read_text())
     assert len(s["missions"]) == 8
@@ -41,7 +47,7 @@ def test_export_writes_all_formats_for_all_robots(f3_export):
 
 def test_waypoints_load_in_pymavlink_and_agree_with_the_plan_file(f3_export):
     for i in (1, 8):
-        path = f3_export / f"r{i}.waypoints"
+        path = part(f3_export, f"r{i}", "waypoints")
         loader = mavwp.MAVWPLoader()
         assert loader.load(str(path)) > 0
         ours = parse_waypoints(path.read_text(), str(path))
@@ -51,7 +57,7 @@ def test_waypoints_load_in_pymavlink_and_agree_with_the_plan_file(f3_export):
             assert (w.command, w.frame) == (item.command, item.frame if k else 0)
             assert abs(w.x - item.x / 1e7) < 1e-7 and abs(w.y - item.y / 1e7) < 1e-7
             assert w.param2 == pytest.approx(item.param2)
-        plan_items = parse_plan((f3_export / f"r{i}.plan").read_text(), "plan")
+        plan_items = parse_plan(part(f3_export, f"r{i}", "plan").read_text(), "plan")
         assert [(a.command, a.x, a.y, a.param2) for a in plan_items[1:]] == [(b.command, b.x, b.y, b.param2) for b in ours[1:]]
 
 
@@ -72,7 +78,7 @@ def test_a_new_export_removes_parts_left_by_an_older_one(capsys, tmp_path):
     assert run(capsys, *args, "--max-items", "150")[0] == 0
     (tmp_path / "notes.plan").write_text("{}")       # not a robot's: left alone
     assert (tmp_path / "r1-2.waypoints").exists()
-    code, out, _ = run(capsys, *args)
+    code, out, _ = run(capsys, *args, "--max-items", "3000")
     assert code == 0 and "removed r1-2.waypoints: left by an older export" in out
     robots = {"r1", "r2", "r3", "r4"}
     assert {p.stem for p in tmp_path.glob("*.waypoints")} == robots
@@ -100,10 +106,10 @@ def test_failed_export_leaves_existing_files_whole(capsys, tmp_path, monkeypatch
 
 
 def test_show_summarises_a_mission(capsys, f3_export):
-    code, out, _ = run(capsys, "show", str(f3_export / "r1.waypoints"))
+    code, out, _ = run(capsys, "show", str(part(f3_export, "r1", "waypoints")))
     assert code == 0
     assert "NAV_WAYPOINT" in out and "DO_CHANGE_SPEED" in out and "path:" in out and "speed:" in out
-    code, out2, _ = run(capsys, "show", str(f3_export / "r1.plan"))
+    code, out2, _ = run(capsys, "show", str(part(f3_export, "r1", "plan")))
     assert code == 0 and out2.splitlines()[1:] == out.splitlines()[1:]
 
 
@@ -129,7 +135,7 @@ def test_mavproxy_loads_the_exported_file_into_an_autopilot(f3_export, tmp_path)
     from sitl.mock import MockRover
 
     exe = shutil.which("mavproxy.py") or str(__import__("pathlib").Path(sys.executable).parent / "mavproxy.py")
-    path = f3_export / "r2.waypoints"
+    path = part(f3_export, "r2", "waypoints")
     expected = parse_waypoints(path.read_text(), str(path))
     # booted before MAVProxy connects, as a launched SITL is: MAVProxy does not retry a NO_SPACE
     mock = MockRover("tcp:127.0.0.1:0", sysid=1, init_seconds=0.2, boot_on_connect=False).start()

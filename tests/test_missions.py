@@ -124,7 +124,7 @@ def test_slowdown_for_a_turn_is_hosted_a_ramp_ahead():
     traj = p.robots[1]
     w = rm.waypoints
     s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(w.xy, axis=0).T))])
-    turn_start = np.flatnonzero(traj.segment[w.sample] == SEGMENT_KINDS.index("turn"))[0]
+    turn_start = np.flatnonzero(np.abs(traj.curvature[w.sample]) > 0)[0]
     vt = p.dynamics.turn_speed_m_s
     slow = [c for c in rm.changes[1:] if c.target <= turn_start + 2 and c.speed < 2.0 - 0.05]
     assert slow, "a slowdown before the first turn"
@@ -135,7 +135,7 @@ def test_slowdown_for_a_turn_is_hosted_a_ramp_ahead():
     assert vt < 2.0
 
 
-def test_capacity_parts_fit_join_and_never_split_a_turn(plans):
+def test_capacity_parts_fit_join_and_never_split_a_curve(plans):
     p = plans["F1"]
     robots = build_missions(p, max_items=120)
     for rm, traj in zip(robots, p.robots):
@@ -148,11 +148,9 @@ def test_capacity_parts_fit_join_and_never_split_a_turn(plans):
             first_nav = b.items[2]
             assert (first_nav.x, first_nav.y) == (last_nav.x, last_nav.y) == (b.items[0].x, b.items[0].y)
             cut = a.meta["last_waypoint"]
-            seg = traj.segment[rm.waypoints.sample[cut - 1] : rm.waypoints.sample[cut + 1] + 1]
-            before = traj.segment[rm.waypoints.sample[cut - 1] : rm.waypoints.sample[cut]]
-            after = traj.segment[rm.waypoints.sample[cut] : rm.waypoints.sample[cut + 1]]
-            assert (before == 0).all() or (after == 0).all(), "a part boundary inside a turn"
-            del seg
+            before = traj.curvature[rm.waypoints.sample[cut - 1] : rm.waypoints.sample[cut] + 1]
+            after = traj.curvature[rm.waypoints.sample[cut] : rm.waypoints.sample[cut + 1] + 1]
+            assert (before == 0).all() or (after == 0).all(), "a part boundary inside a curve"
             # the part opens at the speed the robot was commanded at the cut
             commanded = [c.speed for c in rm.changes if c.host < cut][-1]
             assert b.items[1].param2 == pytest.approx(commanded)

@@ -8,6 +8,8 @@ import numpy as np
 
 from missionkit.planner.trajectory import Trajectory
 
+SHORT_STRAIGHT_TOLERANCES = 10.0
+
 
 @dataclass(frozen=True, eq=False)
 class Waypoints:
@@ -56,7 +58,7 @@ def densify(traj: Trajectory, tol: float, keep: np.ndarray | None = None, safety
     of the sharpest curvature they span, then each chord that still strays is halved.
     """
     s = _arc_length(traj)
-    curved = np.abs(traj.curvature) > 1e-12
+    curved = _with_short_straights(np.abs(traj.curvature) > 1e-12, s, SHORT_STRAIGHT_TOLERANCES * tol)
     density = 1.0 / chord_budget(traj.curvature, tol)
     u = np.concatenate([[0.0], np.cumsum(0.5 * (density[1:] + density[:-1]) * np.diff(s))])
     edges = np.flatnonzero(np.diff(curved.astype(np.int8)) != 0)
@@ -68,7 +70,7 @@ def densify(traj: Trajectory, tol: float, keep: np.ndarray | None = None, safety
     if keep is not None:
         marks[keep] = True
     marks[_run_divisions(u, np.flatnonzero(marks), curved, safety)] = True
-    idx = np.flatnonzero(marks)
+    idx = _without_short_legs(s, np.flatnonzero(marks), tol)
     for _ in range(30):
         bad = _straying_chords(traj, s, idx, tol)
         if not len(bad):
@@ -80,6 +82,36 @@ def densify(traj: Trajectory, tol: float, keep: np.ndarray | None = None, safety
         idx = np.union1d(idx, mid)
     xy, push = _pushed(traj, s, idx)
     return Waypoints(xy, idx, push, lower, tol)
+
+
+def _without_short_legs(s: np.ndarray, idx: np.ndarray, shortest: float) -> np.ndarray:
+    """Waypoint samples less those that end a leg shorter than `shortest` (both ends of the path
+    stay): a tiny corner between two straights is then one vertex, not two a few centimetres apart."""
+    keep = np.ones(len(idx), dtype=bool)
+    last = s[idx[0]]
+    for j in range(1, len(idx) - 1):
+        if s[idx[j]] - last < shortest:
+            keep[j] = False
+        else:
+            last = s[idx[j]]
+    if len(idx) > 2 and s[idx[-1]] - last < shortest:
+        prev = np.flatnonzero(keep[:-1])[-1]
+        keep[prev] = prev == 0
+    return idx[keep]
+
+
+def _with_short_straights(curved: np.ndarray, s: np.ndarray, shortest: float) -> np.ndarray:
+    """Curved samples, and those of straights between two curves shorter than `shortest`: such a
+    straight (between two corners of a headland round, say) is drawn as part of the curve around it,
+    with no waypoint of its own at either end."""
+    edges = np.flatnonzero(np.diff(curved.astype(np.int8)) != 0) + 1
+    starts = np.concatenate([[0], edges])
+    ends = np.concatenate([edges, [len(curved)]])
+    out = curved.copy()
+    for a, b in zip(starts, ends):
+        if not curved[a] and a > 0 and b < len(curved) and s[b] - s[a - 1] < shortest:
+            out[a:b] = True
+    return out
 
 
 def _run_divisions(u: np.ndarray, cuts: np.ndarray, curved: np.ndarray, safety: float) -> np.ndarray:

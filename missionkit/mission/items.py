@@ -23,7 +23,7 @@ from missionkit.planner.trajectory import SEGMENT_KINDS, Trajectory
 SPEED_STEP_M_S = 0.05
 SPEED_PERIOD_S = 0.5
 MIN_SPEED_M_S = 0.05
-_PASS = SEGMENT_KINDS.index("pass")
+_TRANSIT = SEGMENT_KINDS.index("transit")
 
 
 @dataclass(frozen=True)
@@ -83,8 +83,10 @@ def _speed(seq: int, v: float) -> MissionItem:
 
 
 def _pass_cuts(traj: Trajectory, idx: np.ndarray) -> np.ndarray:
-    """Waypoints where a mission may be cut: at or inside a pass, so no turn is split."""
-    pass_leg = np.minimum.reduceat((traj.segment == _PASS).astype(np.int8), idx[:-1]).astype(bool)
+    """Waypoints where a mission may be cut: next to a straight leg (of a pass, a turn or a headland
+    round), so no curve and no transit is split and each part starts on a straight."""
+    straight = (traj.segment != _TRANSIT) & (np.abs(traj.curvature) < 1e-12)
+    pass_leg = np.minimum.reduceat(straight.astype(np.int8), idx[:-1]).astype(bool)
     ok = np.zeros(len(idx), dtype=bool)
     ok[1:] |= pass_leg
     ok[:-1] |= pass_leg
