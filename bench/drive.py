@@ -14,6 +14,7 @@ Without a binary it prints the mock only and says why.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import math
 import os
@@ -49,10 +50,20 @@ MOVING_M_S = 0.2
 
 # --- planning -----------------------------------------------------------------------------------------
 
+def until_sample(traj: Trajectory, k: int) -> Trajectory:
+    """The trajectory up to and including sample k."""
+    return dataclasses.replace(traj, **{f.name: getattr(traj, f.name)[:k + 1] for f in dataclasses.fields(traj)
+                                        if isinstance(getattr(traj, f.name), np.ndarray)})
+
+
 def fleet_missions(field_spec: str, fleet_spec: str):
-    """(plan, {robot: items}, [(lat, lon, alt, heading_deg)]) for part 1 of every robot's mission."""
+    """(plan, {robot: items}, [(lat, lon, alt, heading_deg)]) for part 1 of every robot's mission;
+    the plan's robot trajectories end where part 1 ends, so that it is what they are compared with."""
     p = plan(load_field(field_spec), load_fleet(fleet_spec))
-    missions = {rm.robot: list(rm.missions[0].items) for rm in build_missions(p)}
+    built = build_missions(p)
+    missions = {rm.robot: list(rm.missions[0].items) for rm in built}
+    ends = {rm.robot: int(rm.waypoints.sample[rm.missions[0].meta["last_waypoint"]]) for rm in built}
+    p = dataclasses.replace(p, robots=tuple(until_sample(t, ends[t.name]) for t in p.robots))
     homes = []
     for r in p.fleet.robots:
         nav = [i for i in missions[r.name] if i.command == 16][1:]

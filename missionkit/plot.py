@@ -42,7 +42,7 @@ def _by_kind(ax, traj, colour: str, lw: float) -> None:
 
 def _draw(ax, plan: FleetPlan, zoom: bool) -> None:
     _rings(ax, plan.field.polygon, color="black", lw=1.2)
-    _rings(ax, plan.headland.mainland, color="tab:green", lw=0.8, ls="--")
+    _rings(ax, plan.mainland, color="tab:green", lw=0.8, ls="--")
     colours = [f"C{i % 10}" for i in range(plan.fleet.n)]
     for traj, colour in zip(plan.robots, colours):
         _by_kind(ax, traj, colour, 0.6 if zoom else 0.3)
@@ -80,15 +80,16 @@ def plan_png(plan: FleetPlan, dpi: int = 120) -> bytes:
 
     fig, (whole, zoom) = plt.subplots(1, 2, figsize=(13, 6.5))
     _draw(whole, plan, zoom=False)
-    whole.set_title(
-        f"{plan.field.name}: {plan.fleet.n} robots, {plan.pass_count} passes, "
-        f"{plan.headland_rounds} headland rounds, {len(plan.cells)} cell(s), direction {plan.azimuth_deg:.1f}° from north"
-    )
+    cells = f"{len(plan.cells)} cells" if len(plan.cells) > 1 else f"direction {plan.azimuth_deg:.1f}° from north"
+    fig.suptitle(f"{plan.field.name}: {plan.fleet.n} robots, {plan.pass_count} passes, "
+                 f"{plan.headland_rounds} headland rounds, {cells}")
+    whole.set_title("passes, U-turns, headland rounds (lighter), mainland (dashed)", fontsize=9)
     _draw(zoom, plan, zoom=True)
     x0, x1, y0, y1 = _zoom_window(plan)
     zoom.set_xlim(x0, x1)
     zoom.set_ylim(y0, y1)
-    zoom.set_title("one headland: robots working (colours), turns (grey), transits (red), virtual robot (dash-dot)")
+    zoom.set_title("robots working (colours), turns (grey), transits (red dots), virtual robot (dash-dot)",
+                   fontsize=9)
     return _png(fig, dpi)
 
 

@@ -9,7 +9,8 @@ import pytest
 import shapely
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-from shapely.geometry import MultiPoint, Polygon
+from shapely.geometry import MultiPoint, Point, Polygon, box
+import shapely.affinity
 
 from conftest import MONTOLDRE_L93, lonlat_of, metric_field, shipped_fleet
 from missionkit.errors import InputError
@@ -171,8 +172,8 @@ def test_random_fields_and_fleets_are_planned_whole_and_admissible(poly, n, cap)
     p = plan(metric_field(poly), make_fleet(n, cap=cap))  # one robot of 1 m always fits: never refused
     assert_admissible(p)
     cov = coverage(p.field.polygon, list(p.robots), p.fleet.vehicle.working_width_m)
-    assert cov.overlap <= 0.08, (cov, p.warnings)
-    assert cov.field >= 0.85, (cov, p.warnings)
+    assert cov.overlap <= 0.05, (cov, p.warnings)
+    assert cov.field >= 0.88, (cov, p.warnings)
 
 
 # Outlines the random-field test drew whose passes are too short for the turns at their ends: once
@@ -197,3 +198,46 @@ def test_fields_too_short_for_the_turns_are_worked_in_rounds(outline, n, cap):
     assert p.layout is None and p.headland_rounds > 1
     cov = coverage(p.field.polygon, list(p.robots), p.fleet.vehicle.working_width_m)
     assert cov.field > 0.65 and cov.overlap <= 0.05
+
+
+@st.composite
+def concave_or_holed(draw):
+    """A rotated rectangle with a notch cut from one side (an L or a U) or with an obstacle inside."""
+    w, h = draw(st.floats(120, 240)), draw(st.floats(120, 240))
+    outline = box(0, 0, w, h)
+    kind = draw(st.sampled_from(["L", "U", "hole"]))
+    if kind == "L":
+        cut = box(draw(st.floats(0.35, 0.65)) * w, draw(st.floats(0.35, 0.65)) * h, w + 1, h + 1)
+    elif kind == "U":
+        x1 = draw(st.floats(0.3, 0.45)) * w
+        cut = box(x1, draw(st.floats(0.3, 0.6)) * h, x1 + draw(st.floats(0.2, 0.4)) * w, h + 1)
+    else:
+        r = draw(st.floats(3, 12))
+        cut = Point(draw(st.floats(r + 25, w - r - 25)), draw(st.floats(r + 25, h - r - 25))).buffer(r)
+    shape = shapely.affinity.rotate(outline.difference(cut), draw(st.floats(0, 180)), origin=(0, 0))
+    return kind, shapely.affinity.translate(shape, *MONTOLDRE_L93)
+
+
+@settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(shape=concave_or_holed(), n=st.sampled_from([3, 4, 8]))
+def test_concave_and_holed_fields_are_planned_whole_and_admissible(shape, n):
+    kind, poly = shape
+    p = plan(metric_field(poly), make_fleet(n))
+    assert_admissible(p)
+    if kind == "hole":
+        grown = Polygon(p.field.polygon.interiors[0]).buffer(0.5 - 1e-3)
+        assert not any(shapely.contains_xy(grown, r.x, r.y).any() for r in p.robots)
+    cov = coverage(p.field.polygon, list(p.robots), p.fleet.vehicle.working_width_m)
+    assert cov.overlap <= 0.05, (cov, p.warnings)
+    assert cov.field >= 0.85, (cov, p.warnings)
+
+
+@pytest.mark.parametrize("n", [3, 4, 8])
+def test_an_l_shaped_field_is_worked_whole(n):
+    """200 m × 160 m with a 100 m × 80 m corner cut out: passes, turns and rounds work ≥ 98 % of it,
+    ≤ 5 % twice, every robot inside and within its limits."""
+    poly = shapely.affinity.translate(box(0, 0, 200, 160).difference(box(100, 80, 201, 161)), *MONTOLDRE_L93)
+    p = plan(metric_field(poly), make_fleet(n))
+    assert_admissible(p)
+    cov = coverage(p.field.polygon, list(p.robots), p.fleet.vehicle.working_width_m)
+    assert cov.field >= 0.98 and cov.overlap <= 0.05, (cov, p.warnings)

@@ -425,25 +425,27 @@ def drive_fleet(field: str, fleet: str, vehicle_s: float, speedup: float, params
 
 def test_f5_leading_portion_drives_like_real_sitl():
     """The first 700 s of F5 for paper-n3 (three mocks at speedup 60): schedule lag and cross-track error
-    within the range real ArduRover 4.7 SITL showed (with rover-tracking.parm: lag at 600 s 161-173 s;
-    cross-track passes p95 0.055-0.065 m, turns p95 0.23-0.38 m, turn speed median 0.78-0.83 m/s)."""
+    within the range real ArduRover 4.7 SITL showed on the same missions (bench/drive.py with
+    rover-tracking.parm: lag at 600 s 154-163 s; cross-track passes p95 0.053-0.054 m, turns p95
+    0.22-0.31 m; median speed on the samples marked turn 0.97-0.98 m/s)."""
     _, figures, _, _ = drive_fleet("F5", "paper-n3", 700.0, 60.0, TRACKING)
     for f in figures:
-        assert 140.0 < f["lag_600"] < 195.0, f
+        assert 130.0 < f["lag_600"] < 185.0, f
         assert 0.015 < f["xte_pass_p50"] and f["xte_pass_p95"] < 0.12, f
         assert f["xte_turn_p95"] < 0.6, f
-        assert 0.7 < f["speed_turn_p50"] < 0.95, f
+        assert 0.85 < f["speed_turn_p50"] < 1.15, f
         assert 1.9 < f["speed_pass_p50"] < 2.05, f
     assert len({round(f["lag_600"], 1) for f in figures}) == 3
 
 
 @pytest.mark.slow
 def test_f5_whole_missions_reach_mission_complete_in_the_time_real_sitl_takes():
-    """All of F5 (three mocks at speedup 60, about 80 s): "Mission Complete" after the plan's duration x 1.17
-    (real SITL: 4059-4086 s for a 3483 s plan, x1.165-1.173) within 3 %, then stopped in AUTO as Rover 4.7 stays."""
-    p, figures, recs, modes = drive_fleet("F5", "paper-n3", 5000.0, 60.0, TRACKING)
+    """Part 1 of every robot's F5 mission (three mocks at speedup 60, about 90 s): "Mission Complete"
+    after the planned time to its last waypoint x 1.163 (real SITL on the same missions: 4333-4337 s
+    for 3717-3737 s planned, x1.161-1.166) within 3 %, then stopped in AUTO as Rover 4.7 stays."""
+    p, figures, recs, modes = drive_fleet("F5", "paper-n3", 5600.0, 60.0, TRACKING)
     for f, r in zip(figures, recs):
-        assert f["complete_s"] == pytest.approx(1.17 * f["plan_s"], rel=0.03), f
+        assert f["complete_s"] == pytest.approx(1.163 * f["plan_s"], rel=0.03), f
         assert f["xte_pass_p95"] < 0.12 and f["xte_turn_p95"] < 0.6, f
         assert "Mission Complete" in [e[3][1] for e in r.events if e[2] == "STATUSTEXT"]
     assert modes == [vs.AUTO] * 3

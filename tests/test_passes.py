@@ -102,7 +102,7 @@ def test_obstacles_are_driven_around(cx, cy, r):
     for robot in p.robots:
         assert not shapely.contains_xy(grown, robot.x, robot.y).any()
     cov = coverage(p.field.polygon, list(p.robots), 1.0)
-    assert cov.field >= 0.9 and cov.overlap <= 0.05, (cov, p.warnings)
+    assert cov.field >= 0.94 and cov.overlap <= 0.05, (cov, p.warnings)
 
 
 def test_headland_that_swallows_the_field_is_an_input_error():

@@ -394,15 +394,20 @@ def test_upload_cli_sends_exported_files_as_they_are(capsys, tmp_path):
     fleet = _cli_fleet(tmp_path)
     out = tmp_path / "out"
     assert main(["export", "--field", "F5", "--fleet", str(fleet), "--out", str(out), "--format", "waypoints,plan"]) == 0
-    lines = (out / "r2.waypoints").read_text().splitlines()
-    (out / "r2.waypoints").write_text("\n".join(lines[:40]) + "\n")  # a user trims r2's mission
-    (out / "r3.waypoints").unlink()                                 # and keeps only r3's .plan
+
+    def first(robot: str, ext: str):
+        whole = out / f"{robot}.{ext}"
+        return whole if whole.exists() else out / f"{robot}-1.{ext}"  # part 1 of a split mission
+
+    lines = first("r2", "waypoints").read_text().splitlines()
+    first("r2", "waypoints").write_text("\n".join(lines[:40]) + "\n")  # a user trims r2's mission
+    first("r3", "waypoints").unlink()                                   # and keeps only r3's .plan
     capsys.readouterr()
     code = main(["upload", "--missions", str(out), "--fleet", str(fleet), "--sitl", "--json"])
     res = json.loads(capsys.readouterr().out)
     assert code == 0 and [r["result"] for r in res] == ["verified"] * 3
-    assert [r["items"] for r in res] == [len(read_mission_file(out / "r1.waypoints")), 39,
-                                         len(read_mission_file(out / "r3.plan"))]
+    assert [r["items"] for r in res] == [len(read_mission_file(first("r1", "waypoints"))), 39,
+                                         len(read_mission_file(first("r3", "plan")))]
 
 
 def test_upload_cli_window_1_goes_one_item_at_a_time(capsys, tmp_path, monkeypatch):
@@ -443,7 +448,8 @@ def test_upload_cli_refuses_a_bad_missions_directory(capsys, tmp_path, setup, ar
 
     fleet = _cli_fleet(tmp_path)
     out = tmp_path / "out"
-    assert main(["export", "--field", "F5", "--fleet", str(fleet), "--out", str(out), "--format", "waypoints"]) == 0
+    assert main(["export", "--field", "F5", "--fleet", str(fleet), "--out", str(out), "--format", "waypoints",
+                 "--max-items", "3000"]) == 0  # one file per robot
     setup(out)
     capsys.readouterr()
     code = main(["upload", "--fleet", str(fleet), *[a.format(d=out) for a in args]])

@@ -50,8 +50,12 @@ def swaths(trajs: list[Trajectory], width_m: float) -> list[tuple[str, BaseGeome
     return out
 
 
-def min_separation(xs: list[np.ndarray], ys: list[np.ndarray]) -> float:
-    """Smallest distance between any two robots sampled at the same time stamps."""
+def min_separation(trajs: list[Trajectory]) -> float:
+    """Smallest distance between any two robots at the same instant (on the first one's time
+    stamps; the others interpolated where theirs differ, and held at their ends)."""
+    t = trajs[0].t
+    xs = [r.x if np.array_equal(r.t, t) else np.interp(t, r.t, r.x) for r in trajs]
+    ys = [r.y if np.array_equal(r.t, t) else np.interp(t, r.t, r.y) for r in trajs]
     best = np.inf
     for i, j in combinations(range(len(xs)), 2):
         best = min(best, float(np.min(np.hypot(xs[i] - xs[j], ys[i] - ys[j]))))
@@ -75,5 +79,5 @@ def coverage(field: BaseGeometry, trajs: list[Trajectory], width_m: float) -> Co
         worked_m2=float(union.area),
         overlap_m2=float(total - union.area),
         by_kind_m2=by_kind,
-        min_separation_m=min_separation([t.x for t in trajs], [t.y for t in trajs]) if len(trajs) > 1 else float("inf"),
+        min_separation_m=min_separation(trajs) if len(trajs) > 1 else float("inf"),
     )

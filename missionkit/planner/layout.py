@@ -12,6 +12,7 @@ from shapely.geometry.base import BaseGeometry
 
 from missionkit.errors import InputError
 from missionkit.planner.clothoid import chain, sample_pieces
+from missionkit.planner.distance import boundary_distance
 from missionkit.planner.direction import Direction
 from missionkit.planner.formation import TurnDynamics
 from missionkit.planner.passes import Passes, plan_passes
@@ -144,7 +145,7 @@ def turn_slacks(inner: BaseGeometry, turns: tuple[Turn, ...], offsets: np.ndarra
     px = (smp["x"][None, :] + offsets[:, None] * nx[None, :]).ravel()
     py = (smp["y"][None, :] + offsets[:, None] * ny[None, :]).ravel()
     owner = np.tile(smp["turn"], len(offsets))
-    dist = shapely.distance(inner.boundary, shapely.points(px, py))
+    dist = boundary_distance(inner, px, py)
     signed = np.where(shapely.contains_xy(inner, px, py), dist, -dist)
     np.minimum.at(slack, owner, signed)
     return slack
@@ -211,9 +212,11 @@ def fit_depths(inner: BaseGeometry, passes: Passes, order: np.ndarray, start: fl
     on slack(depth), safeguarded by bisection between the deepest failing and the shallowest working
     depth, since turn shapes make the slack jump; coarse samples first, then a check at CHECK_DS_M.
     A turn whose slack does not improve with depth (it leaves the field sideways) raises
-    TurnInfeasible naming its shorter pass.
+    TurnInfeasible naming its shorter pass. The steps probe the two outer robots (nearest the
+    boundary wherever it is convex); every stage ends with a check of all of them.
     """
     n = len(order) - 1
+    probe = np.unique(offsets[[int(np.argmin(offsets)), int(np.argmax(offsets))]])
     ends = passes.endpoints(0.0, order)
     d = np.full(n, float(start))
     bad = np.full(n, -np.inf)
@@ -229,7 +232,7 @@ def fit_depths(inner: BaseGeometry, passes: Passes, order: np.ndarray, start: fl
                 break
             for j in active:
                 turns[j] = _turn(ends, order, d, j, dyn, mode)
-            slack = turn_slacks(inner, tuple(turns[j] for j in active), offsets, ds)
+            slack = turn_slacks(inner, tuple(turns[j] for j in active), probe, ds)
             dj = d[active]
             ok = slack >= -1e-9
             moved = np.abs(dj - last_d[active]) > 1e-6
@@ -286,14 +289,17 @@ def _side_room(margins: tuple[float, float], bulge: tuple[float, float]) -> tupl
 
 def plan_layout(field: BaseGeometry, name: str, direction: Direction, spacing: float, dyn: TurnDynamics,
                 mode: str, cruise: float, offsets: np.ndarray, margin: float, depth: float | None,
-                start: float, safety: float = 0.02) -> Layout:
+                start: float, safety: float = 0.02, room: BaseGeometry | None = None) -> Layout:
     """Passes whose swaths lie in the field, the visiting order of shortest turn time, and the turn
     depths: `depth` for every turn, or (None) per turn the shallowest that keeps the robots
-    `margin` inside the field. Room is kept at the sides for turns that bulge beyond the outermost
-    passes. Depths are fitted `safety` metres deeper than needed, as the fit samples the turns
-    coarsely. Raises InputError when nothing fits."""
-    inner = field.buffer(-margin - 0.005)
-    fit_inner = field.buffer(-margin - safety) if depth is None else inner
+    `margin` inside `room` (the field itself unless the field is one cell of a larger one, whose
+    neighbours the turns may cross). Room is kept at the sides for turns that bulge beyond the
+    outermost passes. Depths are fitted `safety` metres deeper than needed, as the fit samples the
+    turns coarsely. Raises InputError when nothing fits."""
+    room = field if room is None else room
+    inner = room.buffer(-margin - 0.005)
+    fit_inner = room.buffer(-margin - safety) if depth is None else inner
+    lanes = fit_inner if room is field else field.buffer(-margin - (safety if depth is None else 0.005))
     shapely.prepare(inner)
     shapely.prepare(fit_inner)
     extremes = np.unique(np.array([offsets.min(), 0.0, offsets.max()]))
@@ -303,7 +309,7 @@ def plan_layout(field: BaseGeometry, name: str, direction: Direction, spacing: f
     dropped: list[float] = []
     built, error = None, None
     for _ in range(12):
-        passes = plan_passes(fit_inner, direction, spacing, float(np.abs(offsets).max()), 2 * guess + 1.0, margins).without(dropped)
+        passes = plan_passes(lanes, direction, spacing, float(np.abs(offsets).max()), 2 * guess + 1.0, margins).without(dropped)
         if passes.count == 0:
             if depth is not None:
                 raise InputError(f"{name}: no pass is longer than the room two headlands of {depth:.2f} m need")

@@ -1,6 +1,7 @@
 """plan(field, fleet) -> FleetPlan: the whole planning pipeline as one pure function."""
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections import Counter
 from dataclasses import dataclass
@@ -21,6 +22,7 @@ from missionkit.planner.direction import Direction, search_direction
 from missionkit.planner.formation import RobotCheck, TurnDynamics, check_robot, label_work, offset_trajectory, turn_dynamics
 from missionkit.planner.headland_generator import Headland, headland_for, ring_regions
 from missionkit.planner.headland_generator.paths import round_loops
+from missionkit.planner.coverage import coverage
 from missionkit.planner.decomposition import decompose
 from missionkit.planner.path_planning.ring import ring_path
 from missionkit.planner.route_planning.transit import order_cells, transit
@@ -28,11 +30,13 @@ from missionkit.planner.headland import direction_area, headland_estimate
 from missionkit.planner.layout import Layout, clearance_violation, plan_layout
 from missionkit.planner.passes import Passes
 from missionkit.planner.route_planning import mainland_legs, work_marks
-from missionkit.planner.route_planning.headland import fleet_clearance, headland_legs
+from missionkit.planner.clearance import fleet_clearance
+from missionkit.planner.route_planning.headland import headland_legs
 from missionkit.planner.sampling import RAMP_DS_M, Leg, route_trajectory
 from missionkit.planner.trajectory import SEGMENT_KINDS, Trajectory
 
 _GEOD = Geod(ellps="WGS84")
+SHARED_REACH = 0.5  # how far (in fleet widths) a cell's passes reach into its neighbours: no gap between them
 
 
 @dataclass(frozen=True, eq=False)
@@ -133,6 +137,28 @@ def _rounds_to_fill(cell: BaseGeometry, width: float) -> int:
     return max(1, math.ceil(cell.exterior.distance(centre) / width - 1e-9))
 
 
+def _round_legs(area: BaseGeometry, headland: Headland, pose, label: str, fleet: Fleet,
+                dyn: TurnDynamics) -> tuple[list[Leg], list[str]]:
+    """The headland rounds of `area` driven from `pose` (the end of its passes; None: from the
+    innermost ring), innermost first, with a note when rings are left unworked."""
+    if not headland.rounds:
+        return [], []
+    d = fleet.vehicle.working_width_m
+    clear = fleet_clearance(area.buffer(-d / 2 - 1e-3), np.asarray(fleet.offsets_m))
+    loops, skipped = round_loops(ring_regions(area, headland.width_m, headland.rounds), clear,
+                                 dyn.curvature_1_m, dyn.sharpness_1_m2)
+    inner = next((r for r in reversed(loops) if r), None)
+    if pose is None and inner is None:
+        return [], []
+    legs, missed = headland_legs(pose if pose is not None else inner[0][0], loops, clear,
+                                 dyn.curvature_1_m, dyn.sharpness_1_m2)
+    notes = []
+    if skipped or missed:
+        notes.append(f"{label}: {skipped + len(missed)} headland ring(s) left unworked: too small to drive "
+                     "round, or no transit reaches them")
+    return legs, notes
+
+
 def _plan_cell(cell: Polygon, direction: Direction, label: str, fleet: Fleet, dyn: TurnDynamics, cruise: float,
                requested: float | None, first: float, safety: float) -> CellPlan:
     """Passes and U-turns across one cell (§II-D, II-E), then its headland rounds; a cell too
@@ -158,17 +184,9 @@ def _plan_cell(cell: Polygon, direction: Direction, label: str, fleet: Fleet, dy
         legs = mainland_legs(layout, work_marks(layout, offsets, headland.mainland))
     else:
         headland = Headland(cell, spacing, _rounds_to_fill(cell, spacing), Polygon())
-    if headland.rounds:
-        clear = fleet_clearance(cell.buffer(-d / 2 - 1e-3), offsets)
-        loops, skipped = round_loops(ring_regions(cell, spacing, headland.rounds), clear, kappa, sigma)
-        inner = next((r for r in reversed(loops) if r), None)
-        if legs or inner:
-            pose = legs[-1].end if legs else inner[0][0]
-            round_legs, missed = headland_legs(pose, loops, clear, kappa, sigma)
-            legs += round_legs
-            if skipped or missed:
-                notes.append(f"{label}: {skipped + len(missed)} headland ring(s) left unworked: too small to drive "
-                             "round, or no transit reaches them")
+    round_legs, round_notes = _round_legs(cell, headland, legs[-1].end if legs else None, label, fleet, dyn)
+    legs += round_legs
+    notes += round_notes
     if not legs:
         raise InputError(f"{label}: too small or too narrow for even one robot of the fleet to work")
     return CellPlan(cell, direction, layout, headland, tuple(legs), tuple(notes))
@@ -201,6 +219,100 @@ def _cell_route(cells: list[CellPlan], field: BaseGeometry, fleet: Fleet, dyn: T
     return [cells[k] for k in order], legs, lengths
 
 
+def _shared_headland(split, field: Field, fleet: Fleet, dyn: TurnDynamics, cruise: float,
+                     requested: float | None, first: float, safety: float):
+    """Cells that share the field's headland: each cell's passes run to its neighbours (whose room
+    the U-turns may cross), one set of rounds goes along the field boundary and around its
+    obstacles, driven after the last cell. Raises InputError when a cell's passes do not fit."""
+    d = fleet.vehicle.working_width_m
+    spacing = fleet.n * d
+    offsets = np.asarray(fleet.offsets_m)
+    reach = [c.buffer(spacing * SHARED_REACH, join_style="mitre").intersection(field.polygon) for c, _ in split]
+    layouts = [plan_layout(r, f"{field.name} cell {k + 1}", direction, spacing, dyn, fleet.plan.turn, cruise,
+                           offsets, d / 2, requested, first, safety, room=field.polygon)
+               for k, (r, (_, direction)) in enumerate(zip(reach, split))]
+    if fleet.plan.work_headland:
+        ends = np.concatenate([lay.endpoints(float(o)).reshape(-1, 2) for lay in layouts for o in offsets])
+        headland = headland_for(field.polygon, spacing, ends, shapely.union_all([lay.working_area for lay in layouts]))
+    else:
+        headland = Headland(field.polygon, spacing, 0, field.polygon)
+    cells = []
+    for (c, direction), lay in zip(split, layouts):
+        legs = mainland_legs(lay, work_marks(lay, offsets, headland.mainland))
+        if not legs:
+            raise InputError(f"{field.name}: a cell lies wholly in the headland")
+        cells.append(CellPlan(c, direction, lay, Headland(c, spacing, headland.rounds, headland.mainland.intersection(c)),
+                              tuple(legs), ()))
+    cells, legs, transits_m = _cell_route(cells, field.polygon, fleet, dyn, field.name)
+    round_legs, notes = _round_legs(field.polygon, headland, legs[-1].end, field.name, fleet, dyn)
+    if notes:
+        cells[-1] = dataclasses.replace(cells[-1], notes=tuple(notes))
+    return cells, legs + round_legs, transits_m
+
+
+@dataclass(frozen=True, eq=False)
+class _Route:
+    """One way to work the field, driven: its cells, legs, transits, trajectories and how far the
+    worst robot strays outside; `notes` say how it differs from the first way tried."""
+
+    cells: list
+    legs: list
+    transits_m: list
+    notes: tuple[str, ...]
+    virtual: Trajectory | None = None
+    robots: tuple[Trajectory, ...] = ()
+    worst: float = math.inf
+    covered: float = -1.0
+
+
+def _routes(split, one, field: Field, fleet: Fleet, dyn: TurnDynamics, cruise: float, requested: float | None,
+            first: float, safety: float, whole: Direction) -> list[_Route]:
+    """The ways to work the field, best first: one cell; or cells sharing the field's headland,
+    cells with their own headland rounds, and the whole field as one cell with its passes clipped
+    at obstacles and discontinuities."""
+    if len(split) == 1:
+        cells = [_plan_cell(split[0][0], split[0][1], field.name, fleet, dyn, cruise, requested, first, safety)]
+        return [_Route(*_cell_route(cells, field.polygon, fleet, dyn, field.name), ())]
+    out, why = [], []
+    for way in ("shared", "own", "one"):
+        try:
+            if way == "shared":
+                out.append(_Route(*_shared_headland(split, field, fleet, dyn, cruise, requested, first, safety), ()))
+                continue
+            parts = split if way == "own" else one
+            cells = [_plan_cell(c, direction, field.name if len(parts) == 1 else f"{field.name} cell {k + 1}",
+                                fleet, dyn, cruise, requested, first, safety) for k, (c, direction) in enumerate(parts)]
+            note = ("each cell with its own headland rounds" if way == "own" else
+                    f"as one cell along {whole.grid_azimuth_deg:.0f}° (grid), passes clipped at obstacles and "
+                    "discontinuities")
+            out.append(_Route(*_cell_route(cells, field.polygon, fleet, dyn, field.name),
+                              tuple(why) + (f"{field.name}: worked {note} instead",)))
+        except InputError as e:
+            why.append(f"{e}")
+            if way == "one" and not out:
+                raise
+    return out
+
+
+def _best(tried: list[_Route], field: Field, fleet: Fleet, dyn: TurnDynamics, cruise: float,
+          inner: BaseGeometry) -> _Route:
+    """The route driven: trajectories for each way tried; of those that keep every robot inside,
+    the one that covers most of the field (the first when there is one way)."""
+    mainland_of = lambda cells: shapely.union_all([c.headland.mainland for c in cells])  # noqa: E731
+    done = []
+    for r in tried:
+        virtual = route_trajectory(r.legs, dyn.turn_speed_m_s, cruise, fleet.vehicle.max_accel_m_s2)
+        mainland = mainland_of(r.cells)
+        robots = tuple(label_work(offset_trajectory(virtual, rb.name, o), mainland)
+                       for rb, o in zip(fleet.robots, fleet.offsets_m))
+        worst = max(clearance_violation(inner, t.x, t.y) for t in robots)
+        covered = coverage(field.polygon, list(robots), fleet.vehicle.working_width_m).field if len(tried) > 1 else 0.0
+        done.append(dataclasses.replace(r, virtual=virtual, robots=robots, worst=worst, covered=covered))
+    inside = [r for r in done if r.worst == 0]
+    best = max(inside, key=lambda r: r.covered) if inside else min(done, key=lambda r: r.worst)
+    return best
+
+
 def plan(field: Field, fleet: Fleet, headland_m: float | None = None) -> FleetPlan:
     """Plan the fleet's coverage of a whole field in formation: cells that one driving direction
     crosses each (§II-E per cell), passes spaced n·d with continuous-curvature U-turns (§II-D) in
@@ -226,40 +338,26 @@ def plan(field: Field, fleet: Fleet, headland_m: float | None = None) -> FleetPl
     if field.polygon.buffer(-d / 2).is_empty:
         raise InputError(f"{field.name}: too small or too narrow for even one robot of the fleet to work")
     split = decompose(field.polygon, spacing, lambda p: whole if p.equals(field.polygon) else search(p), spacing)
-    offsets = np.asarray(fleet.offsets_m)
     inner = field.polygon.buffer(-d / 2 + 1e-6)
+    one = ((field.polygon, whole),)
     safety = 0.02
-    fallback: list[str] = []
     for _ in range(4):
-        try:
-            cells = [_plan_cell(c, direction, field.name if len(split) == 1 else f"{field.name} cell {k + 1}",
-                                fleet, dyn, cruise, requested, first, safety) for k, (c, direction) in enumerate(split)]
-            cells, legs, transits_m = _cell_route(cells, field.polygon, fleet, dyn, field.name)
-        except InputError as e:
-            if len(split) == 1:
-                raise
-            fallback = [f"{e}: worked as one cell along {whole.grid_azimuth_deg:.0f}° (grid) instead, "
-                        "passes clipped at obstacles and discontinuities"]
-            split = ((field.polygon, whole),)
-            cells = [_plan_cell(field.polygon, whole, field.name, fleet, dyn, cruise, requested, first, safety)]
-            cells, legs, transits_m = _cell_route(cells, field.polygon, fleet, dyn, field.name)
-        virtual = route_trajectory(legs, dyn.turn_speed_m_s, cruise, fleet.vehicle.max_accel_m_s2)
-        mainland = shapely.union_all([c.headland.mainland for c in cells])
-        robots = tuple(label_work(offset_trajectory(virtual, r.name, o), mainland)
-                       for r, o in zip(fleet.robots, fleet.offsets_m))
-        worst = max(clearance_violation(inner, r.x, r.y) for r in robots)
-        if worst == 0 or requested is not None:
+        tried = _routes(split, one, field, fleet, dyn, cruise, requested, first, safety, whole)
+        chosen = _best(tried, field, fleet, dyn, cruise, inner)
+        if chosen.worst == 0 or requested is not None:
             break
-        safety += worst + 0.01
-    if worst > 0:
+        safety += chosen.worst + 0.01
+    if chosen.worst > 0:
         raise InputError(
-            f"{field.name}: a robot would come {worst:.3f} m closer to the field boundary than half a working width"
+            f"{field.name}: a robot would come {chosen.worst:.3f} m closer to the field boundary than half a working width"
             + ("; use headland_m: auto" if requested is not None else "")
         )
+    cells, legs, transits_m, virtual, robots = chosen.cells, chosen.legs, chosen.transits_m, chosen.virtual, chosen.robots
+    fallback = list(chosen.notes)
     warnings = fallback + [n for c in cells for n in c.notes]
     if len(cells) > 1:
         warnings.append(f"{field.name}: no single driving direction crosses the field without a discontinuity: "
-                        f"worked in {len(cells)} cells, each with its own direction and headland rounds")
+                        f"worked in {len(cells)} cells, each with its own driving direction")
     main = max(cells, key=lambda c: (c.layout.passes.count if c.layout else -1, c.polygon.area))
     depths = [c.layout.headland_m for c in cells if c.layout is not None]
     return FleetPlan(

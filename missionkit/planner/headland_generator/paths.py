@@ -2,14 +2,17 @@
 from __future__ import annotations
 
 import numpy as np
+import shapely
 from shapely.geometry.base import BaseGeometry
 from shapely.geometry.polygon import orient
 
 from missionkit.planner.clothoid import Piece
 from missionkit.planner.path_planning.ring import RingInfeasible, ring_path
+from missionkit.planner.clearance import sampled_where
 
 MIN_RING_M = 1.0
 SHRINK_TRIES = 4
+REACH_TURNS = 3.0
 
 Loop = tuple[tuple[float, float, float], tuple[Piece, ...]]
 
@@ -24,6 +27,32 @@ def _rings(region: BaseGeometry):
                 yield np.asarray(ring.coords)[:-1]
 
 
+def within_reach(region: BaseGeometry, reach: float, clearance):
+    """`clearance` plus how much deeper than `reach` inside `region` the fleet centre goes: a round
+    may cut its corners but not short-cut across the field, which would leave the round unworked."""
+    deep = region.buffer(-reach, join_style="mitre", mitre_limit=10.0)
+    if deep.is_empty:
+        return clearance
+    shapely.prepare(deep)
+
+    def violation(x: np.ndarray, y: np.ndarray, heading: np.ndarray) -> np.ndarray:
+        out = clearance(x, y, heading)
+        inside = shapely.contains_xy(deep, x, y)
+        if inside.any():
+            out = out.copy()
+            out[inside] = np.maximum(out[inside], shapely.distance(deep.boundary, shapely.points(x[inside], y[inside])))
+        return out
+
+    segments = getattr(clearance, "segments", None)
+    if segments is not None:
+        def deep_segments(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+            hit = shapely.intersects(deep, shapely.linestrings(np.stack([a, b], axis=1)))
+            return np.maximum(segments(a, b), sampled_where(violation, a, b, hit))
+
+        violation.segments = deep_segments
+    return violation
+
+
 def region_loops(region: BaseGeometry, clearance, kappa: float, sigma: float) -> tuple[list[Loop], int]:
     """The rings of one round's region (outline counter-clockwise, obstacles clockwise: the field on
     the left) as closed loops on which `clearance` finds every robot clear, the region shrunk where a
@@ -34,7 +63,7 @@ def region_loops(region: BaseGeometry, clearance, kappa: float, sigma: float) ->
         loops, skipped, worst = [], 0, 0.0
         for ring in _rings(shrunk):
             try:
-                path = ring_path(ring, None, kappa, sigma, clearance)
+                path = ring_path(ring, None, kappa, sigma, within_reach(region, REACH_TURNS / kappa, clearance))
             except RingInfeasible:
                 skipped += 1
                 continue

@@ -10,6 +10,9 @@ import shapely
 from shapely.geometry.base import BaseGeometry
 
 MAX_ROUNDS = 12
+RING_MARGIN_M = 0.01
+EXTRA_ROUNDS = 3
+TIE_SHARE = 1e-3
 
 
 @dataclass(frozen=True, eq=False)
@@ -31,20 +34,30 @@ def _mainland(field: BaseGeometry, depth: float) -> BaseGeometry:
 
 
 def headland_for(field: BaseGeometry, width_m: float, pass_ends: np.ndarray, swaths: BaseGeometry) -> Headland:
-    """The fewest rounds whose mainland lies inside what the passes work: every robot's pass end
-    (`pass_ends`, (P, 2) points) outside it and no part of it left between the swaths (`swaths`)."""
+    """The number of rounds that works most of the field together with the passes: the rounds'
+    strips (each ring swept a working width wide; rings in parts of the field narrower than the
+    rounds vanish) and the passes' swaths (`swaths`) inside the mainland they leave. Too few rounds
+    leave the field between the deepest pass ends (`pass_ends`, (P, 2) points of every robot) and
+    the mainland unworked; too many take work from the passes and leave thin rings. Of rounds that
+    work about as much (within TIE_SHARE of the field), the fewest."""
     boundary = field.boundary
     deepest = float(shapely.distance(boundary, shapely.points(pass_ends)).max(initial=0.0))
-    k = max(1, math.ceil(deepest / width_m - 1e-9))
-    while k < MAX_ROUNDS:
+    reach = min(MAX_ROUNDS, max(1, math.ceil(deepest / width_m - 1e-9)) + EXTRA_ROUNDS)
+    swept = shapely.Polygon()
+    worked = []
+    for k in range(1, reach + 1):
+        ring = _mainland(field, (k - 0.5) * width_m + RING_MARGIN_M)
+        swept = shapely.union(swept, ring.boundary.buffer(width_m / 2, quad_segs=4))
         mainland = _mainland(field, k * width_m)
-        if mainland.is_empty or mainland.difference(swaths).area <= 1e-4 * max(mainland.area, 1.0):
-            break
-        k += 1
+        worked.append(float(shapely.union(swept, mainland.intersection(swaths)).intersection(field).area))
+    best = max(worked)
+    k = 1 + next(i for i, a in enumerate(worked) if a >= best - TIE_SHARE * field.area)
     return Headland(field, width_m, k, _mainland(field, k * width_m))
 
 
 def ring_regions(field: BaseGeometry, width_m: float, rounds: int) -> tuple[BaseGeometry, ...]:
     """Where the fleet centre drives round k (0 = along the boundary): the field shrunk by
-    (k + 1/2) working widths of the fleet; its rings (outline and holes) are the round's lines."""
-    return tuple(_mainland(field, (k + 0.5) * width_m) for k in range(rounds))
+    (k + 1/2) working widths of the fleet and RING_MARGIN_M, so that the outer robot of the
+    outer round is not exactly on its half-width limit; its rings (outline and holes) are the
+    round's lines."""
+    return tuple(_mainland(field, (k + 0.5) * width_m + RING_MARGIN_M) for k in range(rounds))

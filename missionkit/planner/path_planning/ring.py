@@ -85,9 +85,9 @@ def allowed_violation(allowed: BaseGeometry) -> ClearanceFn:
         out = np.zeros(len(a))
         inside = shapely.covers(allowed, shapely.linestrings(np.stack([a, b], axis=1)))
         for k in np.nonzero(~inside)[0]:
-            out[k] = violation(*_segment_points(a[k:k + 1], b[k:k + 1], FIT_DS_M)).max()
+            out[k] = violation(*segment_points(a[k:k + 1], b[k:k + 1], FIT_DS_M)).max()
             if out[k] <= 1e-6:
-                out[k] = violation(*_segment_points(a[k:k + 1], b[k:k + 1], FINE_DS_M)).max()
+                out[k] = violation(*segment_points(a[k:k + 1], b[k:k + 1], FINE_DS_M)).max()
         return out
 
     def triangles(a: np.ndarray, v: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -98,7 +98,7 @@ def allowed_violation(allowed: BaseGeometry) -> ClearanceFn:
     return violation
 
 
-def _segment_points(a: np.ndarray, b: np.ndarray, ds: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def segment_points(a: np.ndarray, b: np.ndarray, ds: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Points at most ds apart along each segment a -> b (rows), ends included: x, y, heading."""
     d = b - a
     length = np.hypot(d[:, 0], d[:, 1])
@@ -306,10 +306,10 @@ class _Ring:
             if segments is not None:
                 worst = float(segments(a, b).max())
             else:
-                x, y, h = _segment_points(a, b, FIT_DS_M)
+                x, y, h = segment_points(a, b, FIT_DS_M)
                 worst = float(self.violation(x, y, h).max())
                 if worst <= 1e-6:
-                    worst = float(self.violation(*_segment_points(a, b, FINE_DS_M)).max())
+                    worst = float(self.violation(*segment_points(a, b, FINE_DS_M)).max())
         if worst > 1e-6 or not checked:
             return worst
         triangles = getattr(self.violation, "triangles", None)

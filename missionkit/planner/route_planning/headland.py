@@ -5,8 +5,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import shapely
-from shapely.geometry.base import BaseGeometry
 
 from missionkit.planner.clothoid import Piece, chain, sample_pieces
 from missionkit.planner.path_planning.connect import connect_all
@@ -15,24 +13,6 @@ from missionkit.planner.sampling import Leg
 JOIN_STEP_M = 2.0
 JOIN_TRIES = 10
 CHECK_DS_M = 0.25
-
-
-def fleet_clearance(inner: BaseGeometry, offsets: np.ndarray):
-    """Clearance check for the fleet centre at (x, y, heading): how far the worst robot (at one of
-    `offsets`, left of the heading) lies outside `inner` (0 when every robot is inside)."""
-    shapely.prepare(inner)
-    offsets = np.asarray(offsets, float)
-
-    def violation(x: np.ndarray, y: np.ndarray, heading: np.ndarray) -> np.ndarray:
-        px = (x[None, :] - offsets[:, None] * np.sin(heading)[None, :]).ravel()
-        py = (y[None, :] + offsets[:, None] * np.cos(heading)[None, :]).ravel()
-        out = np.zeros(len(px))
-        inside = shapely.contains_xy(inner, px, py)
-        if not inside.all():
-            out[~inside] = shapely.distance(inner, shapely.points(px[~inside], py[~inside]))
-        return out.reshape(len(offsets), -1).max(axis=0)
-
-    return violation
 
 
 def connect_clear(start, goal, kappa: float, sigma: float, clearance) -> tuple[Piece, ...] | None:

@@ -1,0 +1,53 @@
+"""Clearance checks for the fleet centre: how far the worst robot of the fleet, at its lateral
+offset, lies outside the region it must stay in, for samples and for whole straights."""
+from __future__ import annotations
+
+import numpy as np
+import shapely
+from shapely.geometry.base import BaseGeometry
+
+from missionkit.planner.path_planning.ring import FINE_DS_M, FIT_DS_M, segment_points
+
+
+def fleet_clearance(inner: BaseGeometry, offsets: np.ndarray):
+    """Clearance check for the fleet centre at (x, y, heading): how far the worst robot (at one of
+    `offsets`, left of the heading) lies outside `inner` (0 when every robot is inside)."""
+    shapely.prepare(inner)
+    offsets = np.asarray(offsets, float)
+
+    def violation(x: np.ndarray, y: np.ndarray, heading: np.ndarray) -> np.ndarray:
+        px = (x[None, :] - offsets[:, None] * np.sin(heading)[None, :]).ravel()
+        py = (y[None, :] + offsets[:, None] * np.cos(heading)[None, :]).ravel()
+        out = np.zeros(len(px))
+        inside = shapely.contains_xy(inner, px, py)
+        if not inside.all():
+            out[~inside] = shapely.distance(inner, shapely.points(px[~inside], py[~inside]))
+        return out.reshape(len(offsets), -1).max(axis=0)
+
+    def segments(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """The same for whole straights of the fleet centre a -> b (rows): exact where every robot's
+        straight lies inside, sampled where one does not."""
+        return sampled_where(violation, a, b, ~_all_cover(inner, a, b, offsets))
+
+    violation.segments = segments
+    return violation
+
+
+def _all_cover(region: BaseGeometry, a: np.ndarray, b: np.ndarray, offsets: np.ndarray) -> np.ndarray:
+    """Whether every robot's straight (the centre's a -> b moved `offsets` to the left) lies in `region`."""
+    d = b - a
+    normal = np.column_stack([-d[:, 1], d[:, 0]]) / np.maximum(np.hypot(d[:, 0], d[:, 1]), 1e-12)[:, None]
+    shift = offsets[:, None, None] * normal[None, :, :]
+    lines = shapely.linestrings(np.stack([a[None] + shift, b[None] + shift], axis=2).reshape(-1, 2, 2))
+    return shapely.covers(region, lines).reshape(len(offsets), -1).all(axis=0)
+
+
+def sampled_where(violation, a: np.ndarray, b: np.ndarray, todo: np.ndarray) -> np.ndarray:
+    """`violation` over the straights a -> b picked by `todo`, sampled FIT_DS_M apart and, where
+    that finds nothing, FINE_DS_M apart (a straight can clip a reflex point between samples); 0 elsewhere."""
+    out = np.zeros(len(a))
+    for k in np.nonzero(todo)[0]:
+        out[k] = violation(*segment_points(a[k:k + 1], b[k:k + 1], FIT_DS_M)).max()
+        if out[k] <= 1e-6:
+            out[k] = violation(*segment_points(a[k:k + 1], b[k:k + 1], FINE_DS_M)).max()
+    return out
