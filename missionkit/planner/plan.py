@@ -32,7 +32,7 @@ from missionkit.planner.passes import Passes
 from missionkit.planner.route_planning import mainland_legs, work_marks
 from missionkit.planner.clearance import fleet_clearance
 from missionkit.planner.route_planning.headland import headland_legs
-from missionkit.planner.sampling import RAMP_DS_M, Leg, route_trajectory
+from missionkit.planner.sampling import RAMP_DS_M, Leg, reversed_legs, route_trajectory
 from missionkit.planner.trajectory import SEGMENT_KINDS, Trajectory
 
 _GEOD = Geod(ellps="WGS84")
@@ -179,7 +179,7 @@ def _plan_cell(cell: Polygon, direction: Direction, label: str, fleet: Fleet, dy
     legs: list[Leg] = []
     if layout is not None:
         ends = np.concatenate([layout.endpoints(float(o)).reshape(-1, 2) for o in offsets])
-        headland = headland_for(cell, spacing, ends, layout.working_area) if fleet.plan.work_headland \
+        headland = headland_for(cell, spacing, ends, layout.working_area, 1 / dyn.curvature_1_m) if fleet.plan.work_headland \
             else Headland(cell, spacing, 0, cell)
         legs = mainland_legs(layout, work_marks(layout, offsets, headland.mainland))
     else:
@@ -194,7 +194,9 @@ def _plan_cell(cell: Polygon, direction: Direction, label: str, fleet: Fleet, dy
 
 def _cell_route(cells: list[CellPlan], field: BaseGeometry, fleet: Fleet, dyn: TurnDynamics,
                 name: str) -> tuple[list[CellPlan], list[Leg], list[float]]:
-    """The cells in driving order and the transits between them, inside the field."""
+    """The cells in driving order and the transits between them, inside the field (a cell is
+    driven backwards when only that way a transit reaches it)."""
+    cells = list(cells)
     order = order_cells([c.start for c in cells], [c.end for c in cells])
     d = fleet.vehicle.working_width_m
     spacing = fleet.n * d
@@ -211,6 +213,11 @@ def _cell_route(cells: list[CellPlan], field: BaseGeometry, fleet: Fleet, dyn: T
         last = cells[i].legs[-1]
         behind = last.pieces if last.kind == "headland" else ()
         path = transit(cells[i].end, cells[j].start, loop, clear, dyn.curvature_1_m, dyn.sharpness_1_m2, behind)
+        if path is None:
+            back = dataclasses.replace(cells[j], legs=tuple(reversed_legs(cells[j].legs)))
+            path = transit(cells[i].end, back.start, loop, clear, dyn.curvature_1_m, dyn.sharpness_1_m2, behind)
+            if path is not None:
+                cells[j] = back
         if path is None:
             raise InputError(f"{name}: no transit keeps the fleet inside the field from cell {i + 1} to cell {j + 1}")
         legs.append(Leg("transit", cells[i].end, path))
@@ -233,7 +240,8 @@ def _shared_headland(split, field: Field, fleet: Fleet, dyn: TurnDynamics, cruis
                for k, (r, (_, direction)) in enumerate(zip(reach, split))]
     if fleet.plan.work_headland:
         ends = np.concatenate([lay.endpoints(float(o)).reshape(-1, 2) for lay in layouts for o in offsets])
-        headland = headland_for(field.polygon, spacing, ends, shapely.union_all([lay.working_area for lay in layouts]))
+        headland = headland_for(field.polygon, spacing, ends, shapely.union_all([lay.working_area for lay in layouts]),
+                                1 / dyn.curvature_1_m)
     else:
         headland = Headland(field.polygon, spacing, 0, field.polygon)
     cells = []

@@ -40,6 +40,18 @@ def straight_leg(kind: str, a: np.ndarray, b: np.ndarray, marks: tuple[float, ..
     return Leg(kind, (float(a[0]), float(a[1]), float(np.arctan2(d[1], d[0]))), tuple(line(float(np.hypot(*d)))), marks)
 
 
+def reversed_legs(legs: list[Leg] | tuple[Leg, ...]) -> list[Leg]:
+    """The same route driven the other way: legs in reverse order, each piece traversed backwards
+    (curvature k(s) becomes -k(L - s)), marks measured from the other end. The robots swap sides
+    of the path, which a fleet symmetric about its centre does not notice."""
+    out = []
+    for leg in reversed(legs):
+        x, y, h = leg.end
+        pieces = tuple(Piece(-p.k1, p.sigma, p.length) for p in reversed(leg.pieces))
+        out.append(Leg(leg.kind, (x, y, h + np.pi), pieces, tuple(sorted(leg.length - m for m in leg.marks))))
+    return out
+
+
 def _cut_straight(p: Piece, pose: np.ndarray, cuts: list[float]) -> tuple[list[Piece], list[np.ndarray]]:
     """A straight piece cut at the given distances from its start."""
     edges = np.unique(np.clip(np.asarray([0.0, *cuts, p.length]), 0.0, p.length))

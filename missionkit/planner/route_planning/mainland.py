@@ -12,7 +12,8 @@ from missionkit.planner.sampling import Leg, straight_leg
 
 def work_marks(layout: Layout, offsets: np.ndarray, mainland: BaseGeometry) -> list[tuple[float, ...]]:
     """Per driven pass, the distances from its start at which a robot (at one of `offsets`) crosses
-    the mainland boundary: where that robot starts or stops working."""
+    the mainland boundary: where that robot starts or stops working; (0, length) for a pass that
+    lies wholly in the mainland (a cell's pass that ends at its neighbours)."""
     ends = layout.driven
     unit = (ends[:, 1] - ends[:, 0]) / np.linalg.norm(ends[:, 1] - ends[:, 0], axis=1)[:, None]
     left = np.column_stack([-unit[:, 1], unit[:, 0]])
@@ -28,6 +29,11 @@ def work_marks(layout: Layout, offsets: np.ndarray, mainland: BaseGeometry) -> l
     s = np.einsum("ij,ij->i", pts - a.reshape(-1, 2)[owner], unit[passes])
     for j, v in zip(passes, s):
         marks[int(j)].append(float(v))
+    middle = (ends[:, 0] + ends[:, 1]) / 2
+    inside = shapely.contains_xy(mainland, middle[:, 0], middle[:, 1])
+    for j in np.flatnonzero(inside):
+        if not marks[j]:
+            marks[j] = [0.0, float(np.hypot(*(ends[j, 1] - ends[j, 0])))]
     return [tuple(sorted(m)) for m in marks]
 
 

@@ -1,0 +1,39 @@
+"""Routes of legs: driven backwards, the same curve with the curvature's sign flipped."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from missionkit.planner.clothoid import cc_turn, chain, line, sample_pieces
+from missionkit.planner.sampling import Leg, reversed_legs
+
+
+def _samples(legs):
+    xs, ys, ks = [], [], []
+    for leg in legs:
+        smp = sample_pieces(list(leg.pieces), chain(list(leg.pieces), *leg.start), 0.05)
+        xs.append(smp["x"]), ys.append(smp["y"]), ks.append(smp["curvature"])
+    return np.concatenate(xs), np.concatenate(ys), np.concatenate(ks)
+
+
+@settings(max_examples=30, deadline=None)
+@given(turn=st.floats(-3.0, 3.0).filter(lambda a: abs(a) > 0.05), a=st.floats(1.0, 30.0), b=st.floats(1.0, 30.0),
+       h=st.floats(-math.pi, math.pi))
+def test_a_route_driven_backwards_is_the_same_curve(turn, a, b, h):
+    first = Leg("pass", (10.0, -5.0, h), tuple(line(a)), (0.5 * a,))
+    bend = Leg("turn", first.end, tuple(cc_turn(turn, 0.25, 0.05)))
+    last = Leg("pass", bend.end, tuple(line(b)))
+    back = reversed_legs([first, bend, last])
+    assert [leg.kind for leg in back] == ["pass", "turn", "pass"]
+    assert np.allclose(back[0].start[:2], last.end[:2]) and np.allclose(back[-1].end[:2], first.start[:2], atol=1e-6)
+    assert math.isclose(math.cos(back[-1].end[2] - first.start[2]), -1.0, abs_tol=1e-9)
+    assert back[-1].marks == (0.5 * a,) and math.isclose(back[-1].length, a)
+    x, y, k = _samples([first, bend, last])
+    bx, by, bk = _samples(back)
+    gap = np.hypot(bx[:, None] - x[None, :], by[:, None] - y[None, :]).min(axis=1)
+    assert gap.max() < 0.03  # every backwards sample lies on the forward curve (samples 5 cm apart)
+    assert math.isclose(np.abs(bk).max(), np.abs(k).max(), rel_tol=1e-9)
+    assert math.isclose(bk[np.argmax(np.abs(bk))], -k[np.argmax(np.abs(k))], rel_tol=1e-9)
