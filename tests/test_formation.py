@@ -173,7 +173,7 @@ def test_random_fields_and_fleets_are_planned_whole_and_admissible(poly, n, cap)
     assert_admissible(p)
     cov = coverage(p.field.polygon, list(p.robots), p.fleet.vehicle.working_width_m)
     assert cov.overlap <= 0.05, (cov, p.warnings)
-    assert cov.field >= 0.88, (cov, p.warnings)
+    assert cov.field >= 0.92, (cov, p.warnings)
 
 
 # Outlines the random-field test drew whose passes are too short for the turns at their ends: once
@@ -229,7 +229,7 @@ def test_concave_and_holed_fields_are_planned_whole_and_admissible(shape, n):
         assert not any(shapely.contains_xy(grown, r.x, r.y).any() for r in p.robots)
     cov = coverage(p.field.polygon, list(p.robots), p.fleet.vehicle.working_width_m)
     assert cov.overlap <= 0.05, (cov, p.warnings)
-    assert cov.field >= 0.85, (cov, p.warnings)
+    assert cov.field >= 0.88, (cov, p.warnings)
 
 
 @pytest.mark.parametrize("n", [3, 4, 8])
@@ -239,5 +239,18 @@ def test_an_l_shaped_field_is_worked_whole(n):
     poly = shapely.affinity.translate(box(0, 0, 200, 160).difference(box(100, 80, 201, 161)), *MONTOLDRE_L93)
     p = plan(metric_field(poly), make_fleet(n))
     assert_admissible(p)
+    cov = coverage(p.field.polygon, list(p.robots), p.fleet.vehicle.working_width_m)
+    assert cov.field >= 0.98 and cov.overlap <= 0.05, (cov, p.warnings)
+
+
+@pytest.mark.parametrize("n", [3, 4, 8])
+def test_a_field_with_an_obstacle_in_the_middle_is_worked_whole(n):
+    """100 m × 300 m around a pond 20 m across at its centre: ≥ 98 % worked, ≤ 5 % twice, every
+    robot half a working width off the pond and the boundary, within its limits."""
+    x0, y0 = MONTOLDRE_L93
+    pond = Point(x0 + 50, y0 + 150).buffer(10)
+    p = plan(metric_field(box(x0, y0, x0 + 100, y0 + 300).difference(pond)), make_fleet(n))
+    assert_admissible(p)
+    assert len(p.cells) > 1
     cov = coverage(p.field.polygon, list(p.robots), p.fleet.vehicle.working_width_m)
     assert cov.field >= 0.98 and cov.overlap <= 0.05, (cov, p.warnings)

@@ -102,7 +102,7 @@ def test_obstacles_are_driven_around(cx, cy, r):
     for robot in p.robots:
         assert not shapely.contains_xy(grown, robot.x, robot.y).any()
     cov = coverage(p.field.polygon, list(p.robots), 1.0)
-    assert cov.field >= 0.94 and cov.overlap <= 0.05, (cov, p.warnings)
+    assert cov.field >= 0.98 and cov.overlap <= 0.05, (cov, p.warnings)
 
 
 def test_headland_that_swallows_the_field_is_an_input_error():
@@ -124,3 +124,25 @@ def test_samples_are_marked_pass_turn_headland_or_transit(fleet_n4):
     assert len(runs) == 2 * (sum(1 for leg in p.legs if leg.kind == "pass") - 1)
     rounds = np.flatnonzero(np.diff((kinds[mainland:] == "headland").astype(int)) == 1)
     assert len(rounds) == p.headland.rounds
+
+
+def test_a_field_its_obstacles_fill_is_refused_saying_where():
+    """Obstacles that leave less than one working width anywhere: refused, naming the obstacle
+    that takes most room and where it is (its centre, in WGS84)."""
+    import pytest
+
+    from missionkit.errors import InputError
+
+    x0, y0 = MONTOLDRE_L93
+    outline = box(x0, y0, x0 + 60, y0 + 60)
+    pond = box(x0 + 0.4, y0 + 0.4, x0 + 59.6, y0 + 59.6)
+    field = metric_field(outline.difference(pond))
+    with pytest.raises(InputError) as e:
+        plan(field, make_fleet(4))
+    message = str(e.value)
+    import re
+
+    lon, lat = field.to_wgs84(x0 + 30, y0 + 30)
+    where = [float(v) for v in re.findall(r"centred at (-?[0-9.]+), (-?[0-9.]+)", message)[0]]
+    assert "obstacles leave no room" in message and "\n" not in message
+    assert where == pytest.approx([float(lat), float(lon)], abs=2e-6)

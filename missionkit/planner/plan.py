@@ -4,6 +4,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from collections import Counter
+from collections.abc import Iterator
 from dataclasses import dataclass
 
 import numpy as np
@@ -23,7 +24,7 @@ from missionkit.planner.formation import RobotCheck, TurnDynamics, check_robot, 
 from missionkit.planner.headland_generator import Headland, headland_for, ring_regions
 from missionkit.planner.headland_generator.paths import round_loops
 from missionkit.planner.coverage import coverage
-from missionkit.planner.decomposition import decompose
+from missionkit.planner.decomposition import decompose, monotone_cells
 from missionkit.planner.path_planning.ring import ring_path
 from missionkit.planner.route_planning.transit import order_cells, transit
 from missionkit.planner.headland import direction_area, headland_estimate
@@ -37,6 +38,10 @@ from missionkit.planner.trajectory import SEGMENT_KINDS, Trajectory
 
 _GEOD = Geod(ellps="WGS84")
 SHARED_REACH = 0.5  # how far (in fleet widths) a cell's passes reach into its neighbours: no gap between them
+GOOD_COVER = 0.98  # a way that covers this share of the field (within MAX_TWICE) ends the search
+MAX_TWICE = 0.05  # share of the field a way may work twice and still be chosen for what it covers
+TRANSIT_TRIES = 1  # transits tried per pair of cells at most, when backtracking
+STRIP_REACH = 1.0  # the same for strips along one direction, whose pass grids do not line up
 
 
 @dataclass(frozen=True, eq=False)
@@ -194,50 +199,74 @@ def _plan_cell(cell: Polygon, direction: Direction, label: str, fleet: Fleet, dy
 
 def _cell_route(cells: list[CellPlan], field: BaseGeometry, fleet: Fleet, dyn: TurnDynamics,
                 name: str) -> tuple[list[CellPlan], list[Leg], list[float]]:
-    """The cells in driving order and the transits between them, inside the field (a cell is
-    driven backwards when only that way a transit reaches it)."""
-    cells = list(cells)
-    order = order_cells([c.start for c in cells], [c.end for c in cells])
+    """The cells in driving order and the transits between them, inside the field: from the end of
+    each cell on to the nearest cell left that a transit reaches, driven forwards or backwards,
+    backtracking (within TRANSIT_TRIES per cell pair) when that leaves a cell no transit reaches."""
     d = fleet.vehicle.working_width_m
     spacing = fleet.n * d
     clear = fleet_clearance(field.buffer(-d / 2 - 1e-3), np.asarray(fleet.offsets_m))
-    loop = None
-    legs: list[Leg] = list(cells[order[0]].legs)
-    lengths: list[float] = []
-    for i, j in zip(order[:-1], order[1:]):
-        if loop is None:
-            outline = orient(field.buffer(-spacing / 2 - 1e-3, join_style="mitre", mitre_limit=10.0), sign=1.0)
-            part = max(getattr(outline, "geoms", [outline]), key=lambda g: g.area)
-            ring = ring_path(np.asarray(part.exterior.coords)[:-1], None, dyn.curvature_1_m, dyn.sharpness_1_m2, clear)
-            loop = (ring.start, ring.pieces)
-        last = cells[i].legs[-1]
-        behind = last.pieces if last.kind == "headland" else ()
-        path = transit(cells[i].end, cells[j].start, loop, clear, dyn.curvature_1_m, dyn.sharpness_1_m2, behind)
-        if path is None:
-            back = dataclasses.replace(cells[j], legs=tuple(reversed_legs(cells[j].legs)))
-            path = transit(cells[i].end, back.start, loop, clear, dyn.curvature_1_m, dyn.sharpness_1_m2, behind)
+    kappa, sigma = dyn.curvature_1_m, dyn.sharpness_1_m2
+    ways = [(c, dataclasses.replace(c, legs=tuple(reversed_legs(c.legs)))) for c in cells]
+    first = order_cells([c.start for c in cells], [c.end for c in cells])[0]
+    if len(cells) == 1:
+        return [cells[0]], list(cells[0].legs), []
+    outline = orient(field.buffer(-spacing / 2 - 1e-3, join_style="mitre", mitre_limit=10.0), sign=1.0)
+    part = max(getattr(outline, "geoms", [outline]), key=lambda g: g.area)
+    ring = ring_path(np.asarray(part.exterior.coords)[:-1], None, kappa, sigma, clear)
+    loop = (ring.start, ring.pieces)
+    cache: dict[tuple[int, int, int, int], tuple | None] = {}
+    budget = [TRANSIT_TRIES * len(cells) ** 2]
+
+    def hop(i: int, wi: int, j: int, wj: int):
+        key = (i, wi, j, wj)
+        if key not in cache:
+            if budget[0] <= 0:
+                return None
+            budget[0] -= 1
+            here, there = ways[i][wi], ways[j][wj]
+            behind = here.legs[-1].pieces if here.legs[-1].kind == "headland" else ()
+            cache[key] = transit(here.end, there.start, loop, clear, kappa, sigma, behind)
+        return cache[key]
+
+    def extend(route: list[tuple[int, int]], paths: list) -> tuple[list, list] | None:
+        left = [k for k in range(len(cells)) if k not in {c for c, _ in route}]
+        if not left:
+            return route, paths
+        i, wi = route[-1]
+        ex, ey = ways[i][wi].end[:2]
+        options = sorted(((k, w) for k in left for w in (0, 1)),
+                         key=lambda kw: math.hypot(ways[kw[0]][kw[1]].start[0] - ex, ways[kw[0]][kw[1]].start[1] - ey))
+        for k, w in options:
+            path = hop(i, wi, k, w)
             if path is not None:
-                cells[j] = back
-        if path is None:
-            raise InputError(f"{name}: no transit keeps the fleet inside the field from cell {i + 1} to cell {j + 1}")
-        legs.append(Leg("transit", cells[i].end, path))
-        lengths.append(float(sum(p.length for p in path)))
-        legs += list(cells[j].legs)
-    return [cells[k] for k in order], legs, lengths
+                done = extend(route + [(k, w)], paths + [path])
+                if done is not None:
+                    return done
+        return None
+
+    found = extend([(first, 0)], []) or extend([(first, 1)], [])
+    if found is None:
+        raise InputError(f"{name}: no transit keeps the fleet inside the field between its {len(cells)} cells")
+    route, paths = found
+    legs: list[Leg] = list(ways[route[0][0]][route[0][1]].legs)
+    for (i, wi), (j, wj), path in zip(route[:-1], route[1:], paths):
+        legs.append(Leg("transit", ways[i][wi].end, path))
+        legs += list(ways[j][wj].legs)
+    return [ways[k][w] for k, w in route], legs, [float(sum(p.length for p in path)) for path in paths]
 
 
 def _shared_headland(split, field: Field, fleet: Fleet, dyn: TurnDynamics, cruise: float,
-                     requested: float | None, first: float, safety: float):
+                     requested: float | None, first: float, safety: float, reach: float = SHARED_REACH):
     """Cells that share the field's headland: each cell's passes run to its neighbours (whose room
     the U-turns may cross), one set of rounds goes along the field boundary and around its
     obstacles, driven after the last cell. Raises InputError when a cell's passes do not fit."""
     d = fleet.vehicle.working_width_m
     spacing = fleet.n * d
     offsets = np.asarray(fleet.offsets_m)
-    reach = [c.buffer(spacing * SHARED_REACH, join_style="mitre").intersection(field.polygon) for c, _ in split]
+    grown = [c.buffer(spacing * reach, join_style="mitre").intersection(field.polygon) for c, _ in split]
     layouts = [plan_layout(r, f"{field.name} cell {k + 1}", direction, spacing, dyn, fleet.plan.turn, cruise,
                            offsets, d / 2, requested, first, safety, room=field.polygon)
-               for k, (r, (_, direction)) in enumerate(zip(reach, split))]
+               for k, (r, (_, direction)) in enumerate(zip(grown, split))]
     if fleet.plan.work_headland:
         ends = np.concatenate([lay.endpoints(float(o)).reshape(-1, 2) for lay in layouts for o in offsets])
         headland = headland_for(field.polygon, spacing, ends, shapely.union_all([lay.working_area for lay in layouts]),
@@ -271,21 +300,35 @@ class _Route:
     robots: tuple[Trajectory, ...] = ()
     worst: float = math.inf
     covered: float = -1.0
+    twice: float = 0.0
 
 
 def _routes(split, one, field: Field, fleet: Fleet, dyn: TurnDynamics, cruise: float, requested: float | None,
-            first: float, safety: float, whole: Direction) -> list[_Route]:
-    """The ways to work the field, best first: one cell; or cells sharing the field's headland,
-    cells with their own headland rounds, and the whole field as one cell with its passes clipped
-    at obstacles and discontinuities."""
+            first: float, safety: float, whole: Direction) -> Iterator[_Route]:
+    """The ways to work the field, best first, planned as they are asked for: one cell; or cells
+    sharing the field's headland (as decomposed and merged, or the unmerged strips along the whole
+    field's direction), cells with their own headland rounds, and the whole field as one cell with
+    its passes clipped at obstacles and discontinuities."""
     if len(split) == 1:
         cells = [_plan_cell(split[0][0], split[0][1], field.name, fleet, dyn, cruise, requested, first, safety)]
-        return [_Route(*_cell_route(cells, field.polygon, fleet, dyn, field.name), ())]
+        yield _Route(*_cell_route(cells, field.polygon, fleet, dyn, field.name), ())
+        return
     out, why = [], []
-    for way in ("shared", "own", "one"):
+    for way in ("shared", "strips", "own", "one"):
         try:
             if way == "shared":
                 out.append(_Route(*_shared_headland(split, field, fleet, dyn, cruise, requested, first, safety), ()))
+                yield out[-1]
+                continue
+            if way == "strips":
+                strips = tuple((c, whole) for c in monotone_cells(field.polygon, whole.rotation_deg, whole.origin,
+                                                                   fleet.n * fleet.vehicle.working_width_m))
+                if len(strips) > 1:
+                    out.append(_Route(*_shared_headland(strips, field, fleet, dyn, cruise, requested, first, safety,
+                                                        STRIP_REACH),
+                                      tuple(why) + (f"{field.name}: worked in {len(strips)} cells along "
+                                                    f"{whole.grid_azimuth_deg:.0f}° (grid) instead",)))
+                    yield out[-1]
                 continue
             parts = split if way == "own" else one
             cells = [_plan_cell(c, direction, field.name if len(parts) == 1 else f"{field.name} cell {k + 1}",
@@ -295,17 +338,19 @@ def _routes(split, one, field: Field, fleet: Fleet, dyn: TurnDynamics, cruise: f
                     "discontinuities")
             out.append(_Route(*_cell_route(cells, field.polygon, fleet, dyn, field.name),
                               tuple(why) + (f"{field.name}: worked {note} instead",)))
+            yield out[-1]
         except InputError as e:
             why.append(f"{e}")
             if way == "one" and not out:
                 raise
-    return out
 
 
-def _best(tried: list[_Route], field: Field, fleet: Fleet, dyn: TurnDynamics, cruise: float,
-          inner: BaseGeometry) -> _Route:
-    """The route driven: trajectories for each way tried; of those that keep every robot inside,
-    the one that covers most of the field (the first when there is one way)."""
+def _best(tried: Iterator[_Route], field: Field, fleet: Fleet, dyn: TurnDynamics, cruise: float,
+          inner: BaseGeometry, several: bool) -> _Route:
+    """The route driven: trajectories for each way tried, until one keeps every robot inside and
+    covers GOOD_COVER of the field working at most MAX_TWICE of it twice; else, of those that keep
+    every robot inside, the one that covers most within MAX_TWICE (or covers most less what it
+    works twice). Coverage is measured only when there are `several` ways."""
     mainland_of = lambda cells: shapely.union_all([c.headland.mainland for c in cells])  # noqa: E731
     done = []
     for r in tried:
@@ -314,11 +359,28 @@ def _best(tried: list[_Route], field: Field, fleet: Fleet, dyn: TurnDynamics, cr
         robots = tuple(label_work(offset_trajectory(virtual, rb.name, o), mainland)
                        for rb, o in zip(fleet.robots, fleet.offsets_m))
         worst = max(clearance_violation(inner, t.x, t.y) for t in robots)
-        covered = coverage(field.polygon, list(robots), fleet.vehicle.working_width_m).field if len(tried) > 1 else 0.0
-        done.append(dataclasses.replace(r, virtual=virtual, robots=robots, worst=worst, covered=covered))
+        cov = coverage(field.polygon, list(robots), fleet.vehicle.working_width_m) if several else None
+        done.append(dataclasses.replace(r, virtual=virtual, robots=robots, worst=worst,
+                                        covered=cov.field if cov else 0.0, twice=cov.overlap if cov else 0.0))
+        if worst == 0 and (not several or (done[-1].covered >= GOOD_COVER and done[-1].twice <= MAX_TWICE)):
+            return done[-1]
     inside = [r for r in done if r.worst == 0]
-    best = max(inside, key=lambda r: r.covered) if inside else min(done, key=lambda r: r.worst)
+    best = max(inside, key=lambda r: (r.twice <= MAX_TWICE, r.covered if r.twice <= MAX_TWICE else r.covered - r.twice)) \
+        if inside else min(done, key=lambda r: r.worst)
     return best
+
+
+def _no_room(field: Field, d: float) -> str:
+    """Why not even one robot fits: the outline itself, or the obstacles in it (the one that takes
+    most room named by where it is)."""
+    outline = Polygon(field.polygon.exterior)
+    if outline.buffer(-d / 2).is_empty or not field.polygon.interiors:
+        return f"{field.name}: too small or too narrow for even one robot of the fleet to work"
+    holes = [Polygon(r) for r in field.polygon.interiors]
+    big = max(holes, key=lambda h: h.area)
+    lon, lat = field.to_wgs84(big.centroid.x, big.centroid.y)
+    return (f"{field.name}: its obstacles leave no room for even one robot of the fleet "
+            f"(the largest, {big.area:.0f} m², is centred at {float(lat):.6f}, {float(lon):.6f})")
 
 
 def plan(field: Field, fleet: Fleet, headland_m: float | None = None) -> FleetPlan:
@@ -344,14 +406,14 @@ def plan(field: Field, fleet: Fleet, headland_m: float | None = None) -> FleetPl
 
     whole = search(field.polygon)
     if field.polygon.buffer(-d / 2).is_empty:
-        raise InputError(f"{field.name}: too small or too narrow for even one robot of the fleet to work")
+        raise InputError(_no_room(field, d))
     split = decompose(field.polygon, spacing, lambda p: whole if p.equals(field.polygon) else search(p), spacing)
     inner = field.polygon.buffer(-d / 2 + 1e-6)
     one = ((field.polygon, whole),)
     safety = 0.02
     for _ in range(4):
         tried = _routes(split, one, field, fleet, dyn, cruise, requested, first, safety, whole)
-        chosen = _best(tried, field, fleet, dyn, cruise, inner)
+        chosen = _best(tried, field, fleet, dyn, cruise, inner, len(split) > 1)
         if chosen.worst == 0 or requested is not None:
             break
         safety += chosen.worst + 0.01

@@ -16,6 +16,7 @@ from missionkit.planner.route_planning.headland import (
 )
 
 Pose = tuple[float, float, float]
+EXIT_TRIES = 8  # points of a line tried for leaving it towards the goal
 
 
 def loop_part(pieces: tuple[Piece, ...], length: float) -> tuple[Piece, ...]:
@@ -35,7 +36,7 @@ def loop_part(pieces: tuple[Piece, ...], length: float) -> tuple[Piece, ...]:
 
 
 def along(start: Pose, ahead: tuple[Piece, ...], goal: Pose, clearance, kappa: float, sigma: float,
-          tries: int = 24) -> tuple[Piece, ...] | None:
+          tries: int = EXIT_TRIES) -> tuple[Piece, ...] | None:
     """From `start`, along the closed line `ahead` (pieces chained from `start`) to the point of it
     nearest `goal` from which a turn-straight-turn path reaches the goal with every robot clear."""
     for s in _candidates(ahead, start, np.asarray(goal[:2]), 3.0 / kappa)[:tries]:
@@ -68,7 +69,7 @@ def transit(start: Pose, goal: Pose, loop: tuple[Pose, tuple[Piece, ...]] | None
         if on is None:
             continue
         _, entry, around, link_in = on
-        for s in _candidates(around, entry, np.asarray(goal[:2]), 3.0 / kappa)[:24]:
+        for s in _candidates(around, entry, np.asarray(goal[:2]), 3.0 / kappa)[:EXIT_TRIES]:
             exit_pose = chain(list(loop_part(around, float(s))), *entry)[-1]
             link_out = connect_clear(tuple(float(v) for v in exit_pose), goal, kappa, sigma, clearance)
             if link_out is None:
