@@ -147,7 +147,8 @@ def cmd_show(args: argparse.Namespace) -> int:
 
 def cmd_upload(args: argparse.Namespace) -> int:
     from missionkit.link.report import print_results
-    from missionkit.link.upload import load_mission_dir, load_params, run_upload, select_robots, upload_missions
+    from missionkit.link.upload import (load_mission_dir, load_params, part_counts, parts_left, run_upload,
+                                        select_robots, upload_missions)
 
     if args.timeout <= 0 or not math.isfinite(args.timeout):
         raise InputError(f"--timeout: must be a positive number of seconds, got {args.timeout}")
@@ -171,9 +172,15 @@ def cmd_upload(args: argparse.Namespace) -> int:
                              "apply only with --field")
         fleet = select_robots(load_fleet(args.fleet), robots)
         results = upload_missions(fleet, load_mission_dir(fleet, args.missions, args.part), **options)
+        notice = None
     else:
-        results = run_upload(_plan_from_args(args), part=args.part, max_items=args.max_items, robots=robots, **options)
+        field_plan = _plan_from_args(args)
+        results = run_upload(field_plan, part=args.part, max_items=args.max_items, robots=robots, **options)
+        counts = part_counts(field_plan, args.max_items)
+        notice = parts_left({r.name: counts[r.name] for r in select_robots(field_plan.fleet, robots).robots}, args.part)
     print_results(results, as_json=args.json)
+    if notice and not args.json:
+        print(notice)
     return 0 if all(r.result == "verified" for r in results) else EXIT_FAILED
 
 

@@ -539,3 +539,19 @@ def test_sitl_mocks_stand_at_each_robots_first_waypoint_with_the_fleets_limits()
             assert mock.home_position[:2] == (start.lat, start.lon)
             assert math.degrees(mock.truth.yaw) % 360 == pytest.approx(start.heading_deg, abs=0.01)
             assert mock.model.wheelbase_m == 2.5
+
+
+def test_upload_cli_says_which_robots_have_further_parts(capsys, tmp_path):
+    """A field whose missions need more than the vehicles hold: part 1 is uploaded and proven, and
+    one line says which robots have more parts and how to send them."""
+    from missionkit.cli import main
+    from missionkit.link.upload import part_counts
+
+    path = _cli_fleet(tmp_path)
+    counts = part_counts(plan(load_field("F5"), load_fleet(str(path))), None)
+    assert max(counts.values()) > 1
+    assert main(["upload", "--field", "F5", "--fleet", str(path), "--sitl"]) == 0
+    last = capsys.readouterr().out.strip().splitlines()[-1]
+    more = [r for r, n in counts.items() if n > 1]
+    assert last.startswith("part 1 uploaded") and all(f"{r} ({counts[r]} parts)" in last for r in more)
+    assert "--part 2" in last and (len(more) == len(counts) or f"--robots {','.join(more)}" in last)

@@ -65,6 +65,25 @@ def mission_items(plan: FleetPlan, part: int, max_items: int | None) -> dict[str
     return out
 
 
+def part_counts(plan: FleetPlan, max_items: int | None) -> dict[str, int]:
+    """How many parts each robot's mission is split into."""
+    from missionkit.mission.items import build_missions
+
+    return {rm.robot: len(rm.missions) for rm in build_missions(plan, max_items)}
+
+
+def parts_left(counts: dict[str, int], part: int) -> str | None:
+    """A line saying which robots have work beyond part `part`, and how it gets to them; None when
+    the part uploaded ends every robot's mission."""
+    more = {r: n for r, n in counts.items() if n > part}
+    if not more:
+        return None
+    names = ", ".join(f"{r} ({n} parts)" for r, n in more.items())
+    only = "" if len(more) == len(counts) else f" --robots {','.join(more)}"
+    return (f"part {part} uploaded; the field's work goes on in further parts for {names}: upload "
+            f"--part {part + 1}{only} once part {part} is driven, or let `missionkit drive` upload each part in turn")
+
+
 def select_robots(fleet: Fleet, names: list[str] | None) -> Fleet:
     """The fleet narrowed to the robots named (in fleet order), e.g. to retry the ones that failed;
     all of them when `names` is None. An unknown name is bad input."""
