@@ -426,8 +426,11 @@ def plan(field: Field, fleet: Fleet, headland_m: float | None = None) -> FleetPl
     fallback = list(chosen.notes)
     warnings = fallback + [n for c in cells for n in c.notes]
     if len(cells) > 1:
+        one_way = len({round(c.direction.rotation_deg, 6) for c in cells}) == 1
+        how = "along one direction, passes split at obstacles and discontinuities" if one_way \
+            else "each with its own driving direction"
         warnings.append(f"{field.name}: no single driving direction crosses the field without a discontinuity: "
-                        f"worked in {len(cells)} cells, each with its own driving direction")
+                        f"worked in {len(cells)} cells, {how}")
     main = max(cells, key=lambda c: (c.layout.passes.count if c.layout else -1, c.polygon.area))
     depths = [c.layout.headland_m for c in cells if c.layout is not None]
     return FleetPlan(
