@@ -8,6 +8,7 @@ is measured, so control steps, silence and stop limits hold at any SITL speedup.
 """
 from __future__ import annotations
 
+import gc
 import json
 import math
 import os
@@ -395,10 +396,15 @@ class FleetDrive:
 
     # ---- phases ----
     def run(self) -> DriveResult:
+        """Drive with everything allocated so far frozen out of the garbage collector: a full
+        collection over a large heap stalls the control loop for a tenth of a second or more, and
+        the fleet drifts off its clock meanwhile."""
+        gc.freeze()
         try:
             return self._run()
         finally:
             self._close()
+            gc.unfreeze()
 
     def _run(self) -> DriveResult:
         try:
