@@ -21,14 +21,25 @@ def _edges(geom: BaseGeometry) -> tuple[np.ndarray, np.ndarray]:
 
 def boundary_distance(geom: BaseGeometry, x: np.ndarray, y: np.ndarray) -> np.ndarray:
     """Distance of each point (x, y) to the nearest edge of every ring of `geom` (a Polygon or
-    MultiPolygon), as shapely.distance(geom.boundary, points) gives it."""
+    MultiPolygon), as shapely.distance(geom.boundary, points) gives it; in place on one
+    (points, edges) block at a time, since temporaries dominate the cost."""
     a, b = _edges(geom)
     d = b - a
     dd = np.maximum((d * d).sum(axis=1), 1e-300)
+    ax, ay, dx, dy = a[:, 0], a[:, 1], d[:, 0], d[:, 1]
     out = np.empty(len(x))
     step = max(1, CHUNK // max(len(a), 1))
     for i in range(0, len(x), step):
-        px, py = x[i:i + step, None], y[i:i + step, None]
-        t = np.clip(((px - a[:, 0]) * d[:, 0] + (py - a[:, 1]) * d[:, 1]) / dd, 0.0, 1.0)
-        out[i:i + step] = np.sqrt(((a[:, 0] + t * d[:, 0] - px) ** 2 + (a[:, 1] + t * d[:, 1] - py) ** 2).min(axis=1))
+        qx = x[i:i + step, None] - ax
+        qy = y[i:i + step, None] - ay
+        t = qx * dx
+        t += qy * dy
+        t /= dd
+        np.clip(t, 0.0, 1.0, out=t)
+        qx -= t * dx
+        qy -= t * dy
+        qx *= qx
+        qy *= qy
+        qx += qy
+        out[i:i + step] = np.sqrt(qx.min(axis=1))
     return out

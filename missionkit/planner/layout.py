@@ -86,14 +86,14 @@ def trimmed_ends(passes: Passes, order: np.ndarray, depths: np.ndarray) -> np.nd
 
 def _turn(ends: np.ndarray, order: np.ndarray, depths: np.ndarray, j: int, dyn: TurnDynamics, mode: str) -> Turn:
     """Turn j from the end of visit j to the start of visit j+1, both trimmed by depths[j]."""
-    a, b = ends[j], ends[j + 1]
-    ua = (a[1] - a[0]) / np.linalg.norm(a[1] - a[0])
-    ub = (b[1] - b[0]) / np.linalg.norm(b[1] - b[0])
-    end = a[1] - depths[j] * ua
-    start = b[0] + depths[j] * ub
-    heading = math.atan2(ua[1], ua[0])
-    return plan_turn((end[0], end[1], heading), (start[0], start[1]), int(order[j + 1] - order[j]),
-                     dyn.curvature_1_m, dyn.sharpness_1_m2, mode)
+    (a0x, a0y), (a1x, a1y) = ends[j].tolist()
+    (b0x, b0y), (b1x, b1y) = ends[j + 1].tolist()
+    la, lb = math.hypot(a1x - a0x, a1y - a0y), math.hypot(b1x - b0x, b1y - b0y)
+    uax, uay = (a1x - a0x) / la, (a1y - a0y) / la
+    dj = float(depths[j])
+    end = (a1x - dj * uax, a1y - dj * uay, math.atan2(uay, uax))
+    start = (b0x + dj * (b1x - b0x) / lb, b0y + dj * (b1y - b0y) / lb)
+    return plan_turn(end, start, int(order[j + 1] - order[j]), dyn.curvature_1_m, dyn.sharpness_1_m2, mode)
 
 
 def check_lengths(passes: Passes, order: np.ndarray, depths: np.ndarray, turns: tuple[Turn, ...]) -> None:
@@ -134,21 +134,36 @@ def turn_samples(turns: tuple[Turn, ...], ds: float) -> dict[str, np.ndarray]:
     return {"x": smp["x"], "y": smp["y"], "heading": smp["heading"], "turn": owner_arr[smp["piece"]]}
 
 
-def turn_slacks(inner: BaseGeometry, turns: tuple[Turn, ...], offsets: np.ndarray, ds: float = CHECK_DS_M) -> np.ndarray:
-    """Per turn, the smallest signed distance of the robots at `offsets` to the boundary of `inner`
-    (negative outside). Turns with no pieces get +inf."""
+def _robot_points(turns: tuple[Turn, ...], offsets: np.ndarray, ds: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Where the robots at `offsets` are on every sample of the turns, and which turn each is on."""
     smp = turn_samples(turns, ds)
-    slack = np.full(len(turns), np.inf)
-    if len(smp["x"]) == 0:
-        return slack
     nx, ny = -np.sin(smp["heading"]), np.cos(smp["heading"])
     px = (smp["x"][None, :] + offsets[:, None] * nx[None, :]).ravel()
     py = (smp["y"][None, :] + offsets[:, None] * ny[None, :]).ravel()
-    owner = np.tile(smp["turn"], len(offsets))
+    return px, py, np.tile(smp["turn"], len(offsets))
+
+
+def turn_slacks(inner: BaseGeometry, turns: tuple[Turn, ...], offsets: np.ndarray, ds: float = CHECK_DS_M) -> np.ndarray:
+    """Per turn, the smallest signed distance of the robots at `offsets` to the boundary of `inner`
+    (negative outside). Turns with no pieces get +inf."""
+    px, py, owner = _robot_points(turns, offsets, ds)
+    slack = np.full(len(turns), np.inf)
+    if len(px) == 0:
+        return slack
     dist = boundary_distance(inner, px, py)
     signed = np.where(shapely.contains_xy(inner, px, py), dist, -dist)
     np.minimum.at(slack, owner, signed)
     return slack
+
+
+def turns_outside(inner: BaseGeometry, turns: tuple[Turn, ...], offsets: np.ndarray, ds: float = CHECK_DS_M) -> np.ndarray:
+    """Per turn, whether a robot at `offsets` leaves `inner` on some sample: turn_slacks(...) < 0,
+    without measuring the distances (the fit's final check needs only the sign)."""
+    px, py, owner = _robot_points(turns, offsets, ds)
+    out = np.zeros(len(turns), bool)
+    if len(px):
+        out[owner[~shapely.contains_xy(inner, px, py)]] = True
+    return out
 
 
 def pattern_orders(count: int, spacing: float, dyn: TurnDynamics, mode: str) -> dict[str, np.ndarray]:
@@ -241,7 +256,7 @@ def fit_depths(inner: BaseGeometry, passes: Passes, order: np.ndarray, start: fl
             if hopeless.any():
                 drop = tuple({_shorter(passes, order, int(j)) for j in active[hopeless]})
                 raise TurnInfeasible("a turn leaves the field sideways", drop)
-            slope[active] = np.clip(est, 0.3, 3.0)
+            slope[active] = np.clip(est, 0.02, 3.0)
             last[active], last_d[active] = slack, dj
             good[active] = np.where(ok & (dj < good[active]), dj, good[active])
             bad[active] = np.where(~ok, np.maximum(bad[active], dj), bad[active])
@@ -256,8 +271,7 @@ def fit_depths(inner: BaseGeometry, passes: Passes, order: np.ndarray, start: fl
             drop = tuple({_shorter(passes, order, int(j)) for j in np.flatnonzero(~np.isfinite(good))})
             raise TurnInfeasible("no headland depth keeps this turn inside the field", drop)
         d = good.copy()
-        fine = turn_slacks(inner, tuple(_turn(ends, order, d, j, dyn, mode) for j in range(n)), offsets, CHECK_DS_M)
-        active = np.flatnonzero(fine < 0)
+        active = np.flatnonzero(turns_outside(inner, tuple(_turn(ends, order, d, j, dyn, mode) for j in range(n)), offsets))
         good[active] = np.inf
         last[:] = np.nan
     final = tuple(_turn(ends, order, d, j, dyn, mode) for j in range(n))
