@@ -20,6 +20,9 @@ TWO_PI = 2 * math.pi
 HALF_PI = math.pi / 2
 FAMILIES = {"LSL": (1, 1), "RSR": (-1, -1), "LSR": (1, -1), "RSL": (-1, 1)}
 _GRID = 96
+ROOT_STEPS = 60
+ROOT_XTOL = 1e-15
+ROOT_FTOL = 1e-12
 
 
 def cc_turn_length(theta, kappa: float, sigma: float) -> np.ndarray:
@@ -41,18 +44,16 @@ def cc_turn_displacement(theta, kappa: float, sigma: float, h0=0.0) -> tuple[np.
     """Where `cc_turn(theta, kappa, sigma)` ends when started at the origin with heading h0: the
     vectorised `cc_displacement` (broadcasts over theta and h0)."""
     theta, h0 = np.broadcast_arrays(np.asarray(theta, dtype=float), np.asarray(h0, dtype=float))
+    shape = theta.shape
+    theta, h0 = np.atleast_1d(theta), np.atleast_1d(h0)
     a = np.abs(theta)
     sign = np.where(theta < 0, -1.0, 1.0)
     tau = kappa**2 / (2 * sigma)
     ix, iy, ox, oy = _clothoid_pair(kappa, sigma)
-    arc = a - 2 * tau
     h_arc, h_out = h0 + sign * tau, h0 + sign * (a - tau)
-    x = (ix * np.cos(h0) - sign * iy * np.sin(h0) + sign * (np.sin(h_arc + sign * arc) - np.sin(h_arc)) / kappa
-         + ox * np.cos(h_out) - sign * oy * np.sin(h_out))
-    y = (ix * np.sin(h0) + sign * iy * np.cos(h0) + sign * (np.cos(h_arc) - np.cos(h_arc + sign * arc)) / kappa
-         + ox * np.sin(h_out) + sign * oy * np.cos(h_out))
-    shape = theta.shape
-    x, y, a, h0, sign = (np.atleast_1d(v).astype(float) for v in (x, y, a, h0, sign))
+    c0, s0, ca, sa, co, so = np.cos(h0), np.sin(h0), np.cos(h_arc), np.sin(h_arc), np.cos(h_out), np.sin(h_out)
+    x = ix * c0 - sign * iy * s0 + sign * (so - sa) / kappa + ox * co - sign * oy * so
+    y = ix * s0 + sign * iy * c0 + sign * (ca - co) / kappa + ox * so + sign * oy * co
     small = a < 2 * tau
     if small.any():
         t, h, sg = a[small], h0[small], sign[small]
@@ -69,20 +70,44 @@ def _second_angle(t: np.ndarray, delta: float, s1: int, s2: int, branch: float) 
     return s2 * (s2 * (delta - s1 * t) + TWO_PI * branch)
 
 
-def _family_solutions(start, goal, kappa: float, sigma: float, s1: int, s2: int) -> list[tuple[float, float, float]]:
-    """(first angle, straight, second angle) of every turn-straight-turn path of one family: roots in
-    the first turn's magnitude t of the straight's sideways miss, one branch of the second angle at a time."""
+def _refine(f, a: np.ndarray, b: np.ndarray, fa: np.ndarray, fb: np.ndarray, steps: int = ROOT_STEPS) -> np.ndarray:
+    """Roots of f in the brackets [a, b] (f(a)·f(b) < 0), all at once: Illinois steps (regula falsi
+    that halves a stale end's value), each bracket kept until its root is found exactly."""
+    for _ in range(steps):
+        live = (np.abs(fb) > ROOT_FTOL) & (np.abs(b - a) > ROOT_XTOL)
+        if not live.any():
+            break
+        c = np.where(live, (a * fb - b * fa) / np.where(live, fb - fa, 1.0), b)
+        fc = np.where(live, f(c), fb)
+        flip = live & (fc * fb < 0)
+        a, fa = np.where(flip, b, a), np.where(flip, fb, np.where(live, fa / 2, fa))
+        b, fb = np.where(live, c, b), fc
+    return np.where(np.abs(fb) <= np.abs(f(a)), b, a)
+
+
+def _solutions(start, goal, kappa: float, sigma: float) -> list[tuple[str, float, float, float]]:
+    """(family, first angle, straight, second angle) of every turn-straight-turn path: roots in the
+    first turn's magnitude t of the straight's sideways miss, for all four families and each branch
+    of the second angle (continuous in t between breaks) at once."""
     x0, y0, h0 = start
     x1, y1, h1 = goal
     delta = h1 - h0
     dx, dy = x1 - x0, y1 - y0
-    t_break = (s1 * delta) % TWO_PI
-    intervals = [(0.0, t_break), (t_break, TWO_PI)] if t_break > 1e-12 else [(0.0, TWO_PI)]
+    rows = []
+    for name, (s1, s2) in FAMILIES.items():
+        t_break = (s1 * delta) % TWO_PI
+        for lo, hi in ([(0.0, t_break), (t_break, TWO_PI)] if t_break > 1e-12 else [(0.0, TWO_PI)]):
+            g_mid = s2 * (delta - s1 * 0.5 * (lo + hi))
+            rows.append((name, s1, s2, -math.floor(g_mid / TWO_PI), lo, hi))
+    s1 = np.array([r[1] for r in rows], float)[:, None]
+    s2 = np.array([r[2] for r in rows], float)[:, None]
+    branch = np.array([r[3] for r in rows], float)[:, None]
+    lo = np.array([r[4] for r in rows])[:, None]
+    hi = np.array([r[5] for r in rows])[:, None]
 
-    def miss(t, branch):
-        t = np.asarray(t, dtype=float)
-        th1 = s1 * t
-        th2 = _second_angle(t, delta, s1, s2, branch)
+    def miss(t, a1, a2, br):
+        th1 = a1 * t
+        th2 = _second_angle(t, delta, a1, a2, br)
         e1 = cc_turn_displacement(th1, kappa, sigma, h0)
         h_mid = h0 + th1
         e2 = cc_turn_displacement(th2, kappa, sigma, h_mid)
@@ -90,36 +115,18 @@ def _family_solutions(start, goal, kappa: float, sigma: float, s1: int, s2: int)
         c, s = np.cos(h_mid), np.sin(h_mid)
         return c * ry - s * rx, c * rx + s * ry
 
-    def miss1(t, branch):
-        th1 = s1 * t
-        th2 = float(_second_angle(np.float64(t), delta, s1, s2, branch))
-        e1 = cc_displacement(th1, kappa, sigma, h0)
-        h_mid = h0 + th1
-        e2 = cc_displacement(th2, kappa, sigma, h_mid)
-        return math.cos(h_mid) * (dy - e1[1] - e2[1]) - math.sin(h_mid) * (dx - e1[0] - e2[0])
-
-    found = []
-    for lo, hi in intervals:
-        mid = 0.5 * (lo + hi)
-        g_mid = s2 * (delta - s1 * mid)
-        branch = -math.floor(g_mid / TWO_PI)
-        t = np.linspace(lo, hi, _GRID)
-        side, _ = miss(t, branch)
-        roots = list(t[side == 0])
-        change = np.nonzero(np.sign(side[:-1]) * np.sign(side[1:]) < 0)[0]
-        for k in change:
-            fa, fb = miss1(t[k], branch), miss1(t[k + 1], branch)
-            if fa * fb < 0:
-                roots.append(brentq(miss1, t[k], t[k + 1], args=(branch,), xtol=1e-15, rtol=4 * np.finfo(float).eps))
-            else:
-                roots.append(t[k] if abs(fa) <= abs(fb) else t[k + 1])
-        for r in roots:
-            _, along = miss(r, branch)
-            along = float(along)
-            if along >= -1e-9:
-                th2 = float(_second_angle(np.float64(r), delta, s1, s2, branch))
-                found.append((s1 * float(r), max(along, 0.0), th2))
-    return found
+    t = lo + (hi - lo) * np.linspace(0.0, 1.0, _GRID)[None, :]
+    side, _ = miss(t, s1, s2, branch)
+    zr, zk = np.nonzero(side == 0)
+    cr, ck = np.nonzero(np.sign(side[:, :-1]) * np.sign(side[:, 1:]) < 0)
+    a1, a2, br = s1[cr, 0], s2[cr, 0], branch[cr, 0]
+    roots = _refine(lambda x: miss(x, a1, a2, br)[0], t[cr, ck], t[cr, ck + 1], side[cr, ck], side[cr, ck + 1])
+    r = np.concatenate([zr, cr])
+    root = np.concatenate([t[zr, zk], roots])
+    _, along = miss(root, s1[r, 0], s2[r, 0], branch[r, 0])
+    th2 = _second_angle(root, delta, s1[r, 0], s2[r, 0], branch[r, 0])
+    return [(rows[i][0], float(s1[i, 0] * x), max(float(al), 0.0), float(b2))
+            for i, x, al, b2 in zip(r, root, along, th2) if al >= -1e-9]
 
 
 def _pieces(th1: float, straight: float, th2: float, kappa: float, sigma: float) -> tuple[Piece, ...]:
@@ -130,12 +137,11 @@ def connect_all(start, goal, kappa: float, sigma: float) -> list[tuple[str, tupl
     """Every turn-straight-turn CC path (LSL, RSR, LSR, RSL) from pose `start` to pose `goal` that ends
     on the goal exactly (1e-6 m), shortest first, with its family name."""
     out = []
-    for name, (s1, s2) in FAMILIES.items():
-        for th1, straight, th2 in _family_solutions(start, goal, kappa, sigma, s1, s2):
-            pieces = _pieces(th1, straight, th2, kappa, sigma)
-            end = chain(list(pieces), *start)[-1]
-            if math.hypot(end[0] - goal[0], end[1] - goal[1]) <= 1e-6:
-                out.append((sum(p.length for p in pieces), name, pieces))
+    for name, th1, straight, th2 in _solutions(start, goal, kappa, sigma):
+        pieces = _pieces(th1, straight, th2, kappa, sigma)
+        end = chain(list(pieces), *start)[-1]
+        if math.hypot(end[0] - goal[0], end[1] - goal[1]) <= 1e-6:
+            out.append((sum(p.length for p in pieces), name, pieces))
     out.sort(key=lambda c: c[0])
     return [(name, pieces) for _, name, pieces in out]
 
