@@ -90,14 +90,22 @@ def _displacement1(h0: float, k0: float, sigma: float, s: float) -> tuple[float,
         if abs(k0) < 1e-12:
             return s * math.cos(h0), s * math.sin(h0)
         return (math.sin(h0 + k0 * s) - math.sin(h0)) / k0, (math.cos(h0) - math.cos(h0 + k0 * s)) / k0
+    x, y = _clothoid_displacement(k0, sigma, s)
+    c, t = math.cos(h0), math.sin(h0)
+    return c * x - t * y, t * x + c * y
+
+
+@lru_cache(maxsize=4096)
+def _clothoid_displacement(k0: float, sigma: float, s: float) -> tuple[float, float]:
+    """Where a clothoid piece ends when started at the origin with heading 0: the CC turns reuse a
+    handful of clothoids, so each is computed once and turned to its start heading."""
     if abs(k0) > 1e4 * abs(sigma):
-        x, y = _gauss_legendre(np.array([h0]), np.array([k0]), np.array([sigma]), np.array([s]))
+        x, y = _gauss_legendre(np.array([0.0]), np.array([k0]), np.array([sigma]), np.array([s]))
         return float(x[0]), float(y[0])
     m = 1.0 if sigma > 0 else -1.0
     g = abs(sigma)
-    h, k = m * h0, m * k0
-    u0 = k / g
-    big_h = h - 0.5 * g * u0 * u0
+    u0 = m * k0 / g
+    big_h = -0.5 * g * u0 * u0
     scale = math.sqrt(math.pi / g)
     s0, c0 = fresnel(u0 / scale)
     s1, c1 = fresnel((u0 + s) / scale)

@@ -2,6 +2,7 @@
 robot's trajectory: exact positions (Fresnel), speed within the acceleration limit, time stamps."""
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -52,14 +53,17 @@ def reversed_legs(legs: list[Leg] | tuple[Leg, ...]) -> list[Leg]:
     return out
 
 
-def _cut_straight(p: Piece, pose: np.ndarray, cuts: list[float]) -> tuple[list[Piece], list[np.ndarray]]:
+def _cut_straight(p: Piece, pose: np.ndarray, cuts: list[float]) -> tuple[list[Piece], list[tuple[float, float, float]]]:
     """A straight piece cut at the given distances from its start."""
-    edges = np.unique(np.clip(np.asarray([0.0, *cuts, p.length]), 0.0, p.length))
-    lengths = np.diff(edges)
-    keep = lengths > 1e-9
-    c, s = np.cos(pose[2]), np.sin(pose[2])
-    poses = [np.array([pose[0] + e * c, pose[1] + e * s, pose[2]]) for e in edges[:-1][keep]]
-    return [Piece(0.0, 0.0, float(ln)) for ln in lengths[keep]], poses
+    edges = sorted({min(max(float(c), 0.0), p.length) for c in (0.0, *cuts, p.length)})
+    x, y, h = (float(v) for v in pose)
+    c, s = math.cos(h), math.sin(h)
+    pieces, poses = [], []
+    for a, b in zip(edges, edges[1:]):
+        if b - a > 1e-9:
+            pieces.append(Piece(0.0, 0.0, b - a))
+            poses.append((x + a * c, y + a * s, h))
+    return pieces, poses
 
 
 def route_trajectory(legs: list[Leg], turn_speed: float, cruise: float, accel: float) -> Trajectory:
@@ -93,7 +97,7 @@ def route_trajectory(legs: list[Leg], turn_speed: float, cruise: float, accel: f
                     dense.append(a < r - 1e-9 or b > p.length - r + 1e-9)
             offset += p.length
         end = chained[-1]
-    pose_arr = np.vstack([np.asarray(poses), end[None, :]])
+    pose_arr = np.vstack([np.asarray(poses, dtype=float).reshape(-1, 3), end[None, :]])
     kind_arr = np.asarray(kinds)
     curved = np.array([p.k0 != 0 or p.sigma != 0 for p in pieces])
     ds = np.where(curved, CURVE_DS_M, np.where(np.asarray(dense), RAMP_DS_M, np.inf))

@@ -52,17 +52,23 @@ def intervals(edges: np.ndarray, xs: np.ndarray) -> tuple[np.ndarray, np.ndarray
     edges: (A, E, 2, 2) rotated edges; xs: (A, P). Returns starts, ends of shape (A, P, K),
     NaN-padded, in increasing y. A point is inside between the 2j-th and (2j+1)-th crossing.
     """
-    x1 = edges[:, None, :, 0, 0]
-    y1 = edges[:, None, :, 0, 1]
-    x2 = edges[:, None, :, 1, 0]
-    y2 = edges[:, None, :, 1, 1]
+    x1, y1 = edges[:, :, 0, 0], edges[:, :, 0, 1]
+    x2, y2 = edges[:, :, 1, 0], edges[:, :, 1, 1]
     c = xs[:, :, None]
-    crosses = (x1 <= c) != (x2 <= c)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        y = y1 + (c - x1) * (y2 - y1) / (x2 - x1)
-    y = np.sort(np.where(crosses, y, np.nan), axis=-1)
-    k = int(crosses.sum(axis=-1).max(initial=0)) // 2 * 2
-    return y[..., 0:k:2], y[..., 1:k:2]
+    crosses = (x1[:, None, :] <= c) != (x2[:, None, :] <= c)
+    count = crosses.sum(axis=-1)
+    k = int(count.max(initial=0)) // 2 * 2
+    a, p, e = np.nonzero(crosses)
+    yv = y1[a, e] + (xs[a, p] - x1[a, e]) * (y2[a, e] - y1[a, e]) / (x2[a, e] - x1[a, e])
+    line = a * xs.shape[1] + p
+    order = np.lexsort((yv, line))
+    first = np.concatenate([[0], np.cumsum(count.ravel())[:-1]])
+    rank = np.arange(len(order)) - first[line[order]]
+    keep = rank < k
+    out = np.full((count.size, k), np.nan)
+    out[line[order][keep], rank[keep]] = yv[order][keep]
+    out = out.reshape(count.shape + (k,))
+    return out[..., 0:k:2], out[..., 1:k:2]
 
 
 def longest_interval(starts: np.ndarray, ends: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:

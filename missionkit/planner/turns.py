@@ -139,14 +139,11 @@ def plan_turn(
 ) -> Turn:
     """The U-turn from pose `end` (x, y, heading of the finished pass) to the point `start` of the next
     pass, which runs the opposite way."""
-    x, y, h = end
-    fwd = np.array([math.cos(h), math.sin(h)])
-    right = np.array([math.sin(h), -math.cos(h)])
-    rel = np.asarray(start) - (x, y)
-    J, Y = float(rel @ right), float(rel @ fwd)
-    sign = 1.0 if J >= 0 else -1.0
+    x, y, h = (float(v) for v in end)
+    c, s = math.cos(h), math.sin(h)
+    rx, ry = float(start[0]) - x, float(start[1]) - y
+    J, Y = rx * s - ry * c, rx * c + ry * s
     kind, pieces, cut_before, cut_after = canonical_turn(abs(J), Y, jump, kappa, sigma, mode)
-    if sign < 0:
+    if J < 0:
         pieces = [Piece(-p.k0, -p.sigma, p.length) for p in pieces]
-    sx, sy = np.array([x, y]) - cut_before * fwd
-    return Turn(kind, jump, (float(sx), float(sy), h), tuple(pieces), cut_before, cut_after)
+    return Turn(kind, jump, (x - cut_before * c, y - cut_before * s, h), tuple(pieces), cut_before, cut_after)

@@ -515,6 +515,27 @@ def _clean(ring_xy) -> np.ndarray:
     return pts
 
 
+def _loop_violation(start, pieces: list[Piece], owner: np.ndarray, violation: ClearanceFn) -> tuple[np.ndarray, np.ndarray, float]:
+    """A loop's violations: on its corner turns, sampled CHECK_DS_M apart (the corner of each sample
+    and its value), and the worst of its straights, whole when the check takes segments."""
+    smp = _sample(start, pieces, CHECK_DS_M)
+    corner_of = owner[smp["piece"]]
+    turn = corner_of >= 0
+    v = violation(smp["x"][turn], smp["y"][turn], smp["heading"][turn])
+    poses = chain(pieces, *start)
+    flat = np.flatnonzero((owner < 0) & (np.array([p.length for p in pieces]) > 0))
+    a, b = poses[flat, :2], poses[flat + 1, :2]
+    segments = getattr(violation, "segments", None)
+    if not len(flat):
+        straights = 0.0
+    elif segments is not None:
+        straights = float(segments(a, b).max())
+    else:
+        x, y, h = segment_points(a, b, CHECK_DS_M)
+        straights = float(violation(x, y, h).max())
+    return corner_of[turn], v, straights
+
+
 def _sample(start, pieces: list[Piece], ds: float) -> dict[str, np.ndarray]:
     return sample_pieces(pieces, chain(pieces, *start), ds)
 
@@ -550,12 +571,9 @@ def ring_path(ring_xy: np.ndarray, allowed: BaseGeometry, kappa: float, sigma: f
     for _ in range(MAX_ROUNDS):
         geo = ring.fit()
         start, pieces, owner, order = ring.assemble(geo)
-        smp = _sample(start, pieces, CHECK_DS_M)
-        v = violation(smp["x"], smp["y"], smp["heading"])
-        corner_of = owner[smp["piece"]]
+        corner_of, v, straights = _loop_violation(start, pieces, owner, violation)
         worst = np.zeros(len(order))
-        on_turn = corner_of >= 0
-        np.maximum.at(worst, corner_of[on_turn], v[on_turn])
+        np.maximum.at(worst, corner_of, v)
         loop = ring.loop
         for m, k in enumerate(order):
             if worst[m] <= TOL_M and geo.theta[k] * ring.left < 0 and not loop[k]:
@@ -568,10 +586,9 @@ def ring_path(ring_xy: np.ndarray, allowed: BaseGeometry, kappa: float, sigma: f
             ring.settle(k, seen, geo)
     else:
         geo = ring.fit()
-        start, pieces, _, order = ring.assemble(geo)
-        smp = _sample(start, pieces, CHECK_DS_M)
-        v = violation(smp["x"], smp["y"], smp["heading"])
-    return RingPath(start, tuple(pieces), tuple(ring.kinds[k] for k in order), float(v.max()),
+        start, pieces, owner, order = ring.assemble(geo)
+        _, v, straights = _loop_violation(start, pieces, owner, violation)
+    return RingPath(start, tuple(pieces), tuple(ring.kinds[k] for k in order), max(float(v.max(initial=0.0)), straights),
                     tuple((float(ring.pts[k, 0]), float(ring.pts[k, 1])) for k in order))
 
 
