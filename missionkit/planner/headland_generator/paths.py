@@ -6,8 +6,8 @@ import shapely
 from shapely.geometry.base import BaseGeometry
 from shapely.geometry.polygon import orient
 
-from missionkit.planner.clothoid import Piece
-from missionkit.planner.path_planning.ring import RingInfeasible, ring_path
+from missionkit.planner.clothoid import Piece, chain, sample_pieces
+from missionkit.planner.path_planning.ring import CHECK_DS_M, RingInfeasible, ring_path
 from missionkit.planner.clearance import sampled_where
 
 MIN_RING_M = 1.0
@@ -55,23 +55,33 @@ def within_reach(region: BaseGeometry, reach: float, clearance):
 
 def region_loops(region: BaseGeometry, clearance, kappa: float, sigma: float) -> tuple[list[Loop], int]:
     """The rings of one round's region (outline counter-clockwise, obstacles clockwise: the field on
-    the left) as closed loops on which `clearance` finds every robot clear, the region shrunk where a
-    corner cannot be driven inside it; and how many rings could not be driven at all."""
-    extra = 0.0
+    the left) as closed loops on which `clearance` finds every robot clear and the fleet centre stays
+    within reach of the region's outline (see within_reach). A ring whose robots leave is shrunk (the
+    region buffered in); one that only reaches too deep (it drops a narrow spike of the outline) has
+    its reach grown instead, as shrinking would only take it deeper. Also: how many rings could not
+    be driven at all."""
+    extra, reach = 0.0, REACH_TURNS / kappa
     for _ in range(SHRINK_TRIES):
         shrunk = region.buffer(-extra, join_style="mitre", mitre_limit=10.0) if extra > 0 else region
-        loops, skipped, worst = [], 0, 0.0
+        loops, skipped, outside, deep = [], 0, 0.0, 0.0
         for ring in _rings(shrunk):
             try:
-                path = ring_path(ring, None, kappa, sigma, within_reach(region, REACH_TURNS / kappa, clearance))
+                path = ring_path(ring, None, kappa, sigma, within_reach(region, reach + extra, clearance))
             except RingInfeasible:
                 skipped += 1
                 continue
-            worst = max(worst, path.max_violation_m)
+            if path.max_violation_m > 0:
+                smp = sample_pieces(list(path.pieces), chain(list(path.pieces), *path.start), CHECK_DS_M)
+                out = float(clearance(smp["x"], smp["y"], smp["heading"]).max(initial=0.0))
+                outside = max(outside, out)
+                deep = max(deep, path.max_violation_m if out <= 0 else 0.0)
             loops.append((path.start, path.pieces))
-        if worst <= 0.0:
+        if outside <= 0.0 and deep <= 0.0:
             return loops, skipped
-        extra += worst + 0.05
+        if outside > 0.0:
+            extra += outside + 0.05
+        else:
+            reach += deep + 0.05
     return [], len(list(_rings(region)))
 
 
