@@ -254,3 +254,17 @@ def test_a_field_with_an_obstacle_in_the_middle_is_worked_whole(n):
     assert len(p.cells) > 1
     cov = coverage(p.field.polygon, list(p.robots), p.fleet.vehicle.working_width_m)
     assert cov.field >= 0.98 and cov.overlap <= 0.05, (cov, p.warnings)
+
+
+def test_a_spike_beside_a_notch_keeps_the_outer_round_on_the_boundary():
+    """A 5.8 ha field whose outline has a notch and a spike side by side: the outer round cannot
+    follow the spike and drops it, which takes it a little deeper than a round may reach; the round
+    is given that reach rather than shrunk inward, which only took it deeper until it was given up
+    (the boundary strip left unworked: 85 % covered)."""
+    x0, y0 = MONTOLDRE_L93
+    outline = [(192.2, 56.2), (169.1, 53.5), (177.6, 62.6), (-48.6, 212.4), (-158.8, 142.9), (-176.8, 114.6),
+               (-185.1, -17.9), (191.5, -1.0)]
+    p = plan(metric_field(Polygon([(x0 + x, y0 + y) for x, y in outline])), shipped_fleet("paper-n8"))
+    assert_admissible(p)
+    cov = coverage(p.field.polygon, list(p.robots), p.fleet.vehicle.working_width_m)
+    assert cov.field >= 0.95 and cov.overlap <= 0.03, (cov, p.warnings)
