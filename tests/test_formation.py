@@ -268,3 +268,15 @@ def test_a_spike_beside_a_notch_keeps_the_outer_round_on_the_boundary():
     assert_admissible(p)
     cov = coverage(p.field.polygon, list(p.robots), p.fleet.vehicle.working_width_m)
     assert cov.field >= 0.95 and cov.overlap <= 0.03, (cov, p.warnings)
+
+
+def test_a_hooked_corner_is_cut_off_and_the_long_edge_kept_on_its_line():
+    """A 1.1 ha field whose east corner is a hook (a spike beside a kink): the rounds cannot turn
+    round the hook, and cutting it off where the two long edges meet keeps both on their lines;
+    a chord across the corner would tilt the long edge and leave a wedge beside it unworked."""
+    x0, y0 = MONTOLDRE_L93
+    outline = [(72.6, 0.9), (61.3, 58.5), (30.9, 82.6), (15.7, 73.8), (-57.6, 62.8), (16.3, -68.9), (79.6, -4.6)]
+    p = plan(metric_field(Polygon([(x0 + x, y0 + y) for x, y in outline])), shipped_fleet("paper-n4"))
+    assert_admissible(p)
+    cov = coverage(p.field.polygon, list(p.robots), p.fleet.vehicle.working_width_m)
+    assert cov.field >= 0.98 and cov.overlap <= 0.01, (cov, p.warnings)

@@ -249,16 +249,18 @@ class _Candidate:
     chord: int | None
 
 
-def _meet(p: np.ndarray, u: np.ndarray, q: np.ndarray, w: np.ndarray) -> np.ndarray | None:
-    """Where the line on, beyond p along u meets the line on, before q along w (None if not ahead of
-    p and behind q)."""
+def _meet(p: np.ndarray, u: np.ndarray, q: np.ndarray, w: np.ndarray, back_p: float = 0.0,
+          back_q: float = 0.0) -> np.ndarray | None:
+    """Where the line through p along u meets the line through q along w: ahead of p and behind q
+    (the two edges extended), or, up to `back_p` behind p and `back_q` ahead of q, on the edges
+    themselves (a hook of the ring cut off, both edges kept on their lines). None otherwise."""
     denom = u[0] * w[1] - u[1] * w[0]
     if abs(denom) <= 1e-9:
         return None
     d = q - p
     a = (d[0] * w[1] - d[1] * w[0]) / denom
     b = (u[0] * d[1] - u[1] * d[0]) / denom
-    return p + a * u if a > 0 and b > 0 else None
+    return p + a * u if a > 1e-9 - back_p and b > 1e-9 - back_q else None
 
 
 class _Ring:
@@ -334,7 +336,7 @@ class _Ring:
         q = self.pts[np.arange(i - 2, i + 4) % n]
         u_before, u_after = geo.unit[(i - 1) % n], geo.unit[j]
         out = []
-        x = _meet(q[2], u_before, q[3], u_after)
+        x = _meet(q[2], u_before, q[3], u_after, float(geo.length[(i - 1) % n]), float(geo.length[j]))
         if x is not None:
             out.append(_Candidate(_area(np.array([q[2], x, q[3]])), 0, 2, [x], ["merged"], [x], [np.zeros(4)],
                                   range(-1, 2), None))
