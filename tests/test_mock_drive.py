@@ -442,7 +442,7 @@ def test_f5_leading_portion_drives_like_real_sitl():
 def test_f5_whole_missions_reach_mission_complete_in_the_time_real_sitl_takes():
     """Part 1 of every robot's F5 mission (three mocks at speedup 60, about 90 s): "Mission Complete"
     after the planned time to its last waypoint x 1.165 (real SITL on the same missions, with
-    rover-tracking.parm: 4333-5410 s for 3717-4624 s planned, x1.161-1.170) within 3 %, then stopped
+    rover-tracking.parm: 4334-5409 s for 3718-4625 s planned, x1.161-1.170) within 3 %, then stopped
     in AUTO as Rover 4.7 stays."""
     p, figures, recs, modes = drive_fleet("F5", "paper-n3", 5600.0, 60.0, TRACKING)
     for f, r in zip(figures, recs):
