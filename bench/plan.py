@@ -44,14 +44,16 @@ def shaped_field(name: str, poly: Polygon):
     return field_from_lonlat(moved, name=name, source="<bench>", crs="EPSG:2154")
 
 
-def measure(field, fleet, runs: int) -> tuple[float, object]:
+def measure(field, fleet, runs: int) -> tuple[float, float, object]:
+    """Median and fastest wall time (ms) of `runs` plans after a warm-up one: on a shared machine
+    the fastest is the cleaner figure of the code, the median of what a user waits."""
     result = missionkit.plan(field, fleet)
     times = []
     for _ in range(runs):
         t = time.perf_counter()
         result = missionkit.plan(field, fleet)
         times.append(time.perf_counter() - t)
-    return statistics.median(times) * 1000, result
+    return statistics.median(times) * 1000, min(times) * 1000, result
 
 
 def main() -> None:
@@ -64,12 +66,12 @@ def main() -> None:
               shaped_field("obstacle", box(0, 0, 100, 300).difference(Point(50, 150).buffer(10)))]
     cases += [(f, missionkit.load_fleet("paper-n4")) for f in shaped]
     print(f"{'field':<12} {'n':>2} {'area ha':>8} {'cells':>5} {'passes':>6} {'rounds':>6} {'samples':>8} "
-          f"{'covered':>8} {'overlap':>8} {'median ms':>10}")
+          f"{'covered':>8} {'overlap':>8} {'median ms':>10} {'min ms':>8}")
     for field, fleet in cases:
-        ms, p = measure(field, fleet, args.runs)
+        ms, fastest, p = measure(field, fleet, args.runs)
         cov = coverage(p.field.polygon, list(p.robots), fleet.vehicle.working_width_m)
         print(f"{field.name:<12} {fleet.n:>2} {field.area_ha:>8.2f} {len(p.cells):>5} {p.pass_count:>6} "
-              f"{p.headland_rounds:>6} {len(p.virtual.x):>8} {cov.field:>8.1%} {cov.overlap:>8.1%} {ms:>10.1f}")
+              f"{p.headland_rounds:>6} {len(p.virtual.x):>8} {cov.field:>8.1%} {cov.overlap:>8.1%} {ms:>10.1f} {fastest:>8.1f}")
 
 
 if __name__ == "__main__":
