@@ -552,6 +552,7 @@ class PosControl:
         self.vel_err_f = [0.0, 0.0]
         self.limiter = SpeedLimiter()
         self.active = False
+        self.reversed = False
 
     def set_limits(self, speed: float, accel: float, lat_accel: float, jerk: float) -> None:
         self.speed_max, self.accel_max, self.lat_accel_max, self.jerk_max = (max(v, 0.0) for v in
@@ -561,12 +562,14 @@ class PosControl:
         self.target = [k.north, k.east, k.vn, k.ve, 0.0, 0.0]
         self.vel_err_f = [0.0, 0.0]
         self.active = True
+        self.reversed = False
 
     def pos_error(self, k: Kinematics) -> tuple[float, float]:
         return self.target[0] - k.north, self.target[1] - k.east
 
     def update(self, k: Kinematics, dt: float, p: NavParams) -> tuple[float, float]:
-        """(desired speed m/s, desired turn rate rad/s, positive clockwise)."""
+        """(desired speed m/s, negative backwards, desired turn rate rad/s, positive clockwise); reversed
+        (DO_SET_REVERSE), the speed is the backward component of the desired velocity."""
         kp = p.psc_pos_p
         d1 = min(self.accel_max, self.lat_accel_max)
         en, ee = self.pos_error(k)
@@ -593,7 +596,10 @@ class PosControl:
         fwd_vel = dvn * c + dve * s
         lat_acc = -an * s + ae * c
         turn_speed_min = _safe_sqrt(p.lat_accel_max * 0.5 * p.turn_radius)
-        des_speed = max(min(sp, turn_speed_min), fwd_vel)
+        if self.reversed:
+            des_speed = min(-min(sp, turn_speed_min), fwd_vel)
+        else:
+            des_speed = max(min(sp, turn_speed_min), fwd_vel)
         speed = self.limiter.limit(des_speed, dt, p)
         return speed, turn_rate_from_lat_accel(lat_acc, speed, p)
 
@@ -700,7 +706,7 @@ def _past_finish_line(origin: tuple[float, float], dest: tuple[float, float], po
 
 # --- missions (AP_Mission + Rover/mode_auto.cpp) ----------------------------------------------------
 
-NAV_WAYPOINT, DO_CHANGE_SPEED = 16, 178
+NAV_WAYPOINT, DO_CHANGE_SPEED, DO_SET_REVERSE = 16, 178, 194
 LOCATION_SCALING_M = 0.011131884502145034  # metres per 1e-7 degree of latitude (AP_Math)
 
 
@@ -753,7 +759,7 @@ SEV_NOTICE, SEV_INFO, SEV_WARNING = 5, 6, 4
 
 class AutoMission:
     """Rover's AUTO: NAV_WAYPOINTs as S-curve legs (the next NAV item's location known, so waypoints
-    complete "fast"), DO_CHANGE_SPEED items between NAV k-1 and NAV k run when NAV k-1 completes,
+    complete "fast"), DO_CHANGE_SPEED and DO_SET_REVERSE items between NAV k-1 and NAV k run when NAV k-1 completes,
     "Mission Complete" after the last NAV item. Unknown commands are skipped."""
 
     def __init__(self, steps: Sequence[Step], start_seq: int, wpnav: WPNav) -> None:
@@ -776,6 +782,9 @@ class AutoMission:
             ev.text(SEV_INFO, f"Mission: {s.seq} ChangeSpeed")
             if s.param2 >= SPEED_MIN and self.nav.set_speed_max(s.param2):
                 ev.text(SEV_INFO, f"speed: {s.param2:.1f} m/s")
+        elif s.command == DO_SET_REVERSE:
+            ev.text(SEV_INFO, f"Mission: {s.seq} SetReverse")
+            self.nav.pos.reversed = s.param1 != 0
 
     def _advance(self, k: Kinematics, from_seq: int, ev: Events) -> None:
         """Run the DO items after from_seq up to the next NAV item, then start it (or finish)."""

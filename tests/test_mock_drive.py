@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from sitl.navigation import (NAV_WAYPOINT, DO_CHANGE_SPEED, Driver, Events, SCurve, latlon_of, offset_ne)
+from sitl.navigation import (NAV_WAYPOINT, DO_CHANGE_SPEED, DO_SET_REVERSE, Driver, Events, SCurve, latlon_of, offset_ne)
 from sitl.rover_model import Demand, RoverModel, RoverState, step, varied
 
 HOME = (463376013, 34336255)
@@ -450,3 +450,36 @@ def test_f5_whole_missions_reach_mission_complete_in_the_time_real_sitl_takes():
         assert f["xte_pass_p95"] < 0.12 and f["xte_turn_p95"] < 0.6, f
         assert "Mission Complete" in [e[3][1] for e in r.events if e[2] == "STATUSTEXT"]
     assert modes == [vs.AUTO] * 3
+
+
+def test_set_reverse_drives_the_next_leg_backwards_after_a_stop_at_the_cusp_as_on_sitl():
+    """bench/reverse.py on ArduRover 4.7 SITL (rover.parm, WP_RADIUS 3, PSC_POS_P 0.2, speed 2 m/s): forward to
+    40 m, DO_SET_REVERSE 1, back to 25 m, DO_SET_REVERSE 0, forward to 60 m. Rover stopped 0.06 m past the cusp,
+    reached 90 % of the reverse speed 3.24 s after the cusp, drove the 15 m back at a -1.99 m/s plateau in 9.14 s,
+    the items reached reported as 1, 2, 4, 6, 7 and "Mission: 4 SetReverse" said."""
+    drv = Driver(varied(RoverModel(), 0, 1), lambda n, d: {"WP_SPEED": 5.0, "WP_RADIUS": 3.0,
+                                                         "PSC_POS_P": 0.2}.get(n, d), HOME, 0.0, seed="0:1")
+    line = items_for([(20, 0), (40, 0), (25, 0), (60, 0)], speeds={0: 2.0})
+    items = line[:3] + [(4, DO_SET_REVERSE, 0, 0, 1.0, 0.0), (5, *line[3][1:]),
+                        (6, DO_SET_REVERSE, 0, 0, 0.0, 0.0), (7, *line[4][1:])]
+    ev = Events()
+    drv.start_auto(items, 1, 0.0, ev)
+    t, rows, reached, texts = 0.0, [], {}, []
+    while t < 120.0 and 7 not in reached:
+        drv.step(DT, t, ev)
+        t += DT
+        rows.append((t, drv.state.north, drv.state.east, drv.state.speed))
+        reached |= {e[1]: t for e in ev.items if e[0] == "reached"}
+        texts += [e[2] for e in ev.items if e[0] == "text"]
+        ev.items.clear()
+    a = np.array(rows)
+    assert sorted(reached) == [1, 2, 4, 6, 7]
+    assert "Mission: 4 SetReverse" in texts and "Mission: 6 SetReverse" in texts
+    backwards = a[(a[:, 0] > reached[4]) & (a[:, 0] < reached[6])]
+    assert backwards[:, 1].max() == pytest.approx(40.0, abs=0.3)
+    turned = backwards[backwards[:, 3] < -0.9 * 2.0, 0][0] - reached[4]
+    assert turned == pytest.approx(3.24, rel=0.25)
+    assert np.median(backwards[backwards[:, 3] < -1.5, 3]) == pytest.approx(-1.99, abs=0.05)
+    assert reached[6] - reached[4] == pytest.approx(9.14, rel=0.1)
+    assert np.abs(a[:, 2]).max() < 0.3
+    assert a[-1, 1] == pytest.approx(60.0, abs=3.0)

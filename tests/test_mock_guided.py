@@ -118,3 +118,28 @@ def test_hold_coasts_to_a_stop_as_sitl_does():
     distance, seconds = stop_after(r.since(t0))
     assert distance == pytest.approx(4.98, rel=0.1)
     assert seconds == pytest.approx(6.45, rel=0.1)
+
+
+def test_negative_speed_with_a_turn_rate_reverses_and_turns_as_on_sitl():
+    """bench/reverse.py on real SITL: vx -1 m/s with yaw rate 0 for 10 s drove 9.25 m straight back (late speed
+    -0.98 m/s); then vx -1 with yaw rate +0.2 rad/s turned the heading +104.5 deg in 10 s (0.19 rad/s late)."""
+    r = Run()
+    start = r.drv.state
+    for speed, rate, seconds in ((-1.0, 0.0, 10.0), (-1.0, 0.2, 10.0)):
+        t0, yaw0 = r.t, r.drv.state.yaw
+        for k in range(round(seconds * 10)):
+            r.guided.set_turn_rate_and_speed(rate, speed, r.t)
+            for _ in range(5):
+                r.t += DT
+                r.drv.step(DT, r.t, r.ev)
+                s = r.drv.state
+                r.log.append((r.t, s.north, s.east, s.yaw, s.speed))
+        a = r.since(t0)
+        late = a[a[:, 0] > t0 + seconds / 2]
+        assert np.mean(late[:, 4]) == pytest.approx(-0.98, abs=0.05)
+        turned = math.degrees(math.remainder(r.drv.state.yaw - yaw0, math.tau))
+        if rate == 0.0:
+            assert r.drv.state.north - start.north == pytest.approx(-9.25, rel=0.1)
+            assert abs(turned) < 6.0  # SITL 0.0: the mock's slow yaw disturbance is not fed back at a fixed rate
+        else:
+            assert turned == pytest.approx(104.5, rel=0.15)  # mock 117: its yaw disturbance adds ~0.01 rad/s
