@@ -390,3 +390,22 @@ def test_fleet_kml_structure():
     assert folder.find("k:name", NS).text == "speed changes"
     names = [pm.find("k:name", NS).text for pm in folder.findall("k:Placemark", NS)]
     assert len(names) == 9 and names[-3:] == ["r3 2 m/s", "r3 1.25 m/s", "r3 2.45 m/s"]
+
+
+def test_direction_changes_are_features_and_placemarks_at_their_waypoints():
+    d = 1e-4
+    items = (home(46.3371, 3.4345, 0.0), speed(1, 2.0), wp(2, 46.3371 + d, 3.4345),
+             MissionItem(3, 194, 2, param1=1.0), wp(4, 46.3371 + d / 2, 3.4345),
+             MissionItem(5, 194, 2, param1=0.0), wp(6, 46.3371 + 2 * d, 3.4345))
+    m = Mission("r1", 1, 1, 1, items, cruise_speed_m_s=2.0)
+    feats = fleet_geojson(FIELD, WORK, [m])["features"]
+    rev = [f for f in feats if f["properties"]["kind"] == "reverse"]
+    assert [(f["properties"]["seq"], f["properties"]["backwards"]) for f in rev] == [(3, True), (5, False)]
+    assert [f["geometry"]["coordinates"] for f in rev] == [[3.4345, 46.3371 + d], [3.4345, 46.3371 + d / 2]]
+    root = ET.fromstring(fleet_kml(FIELD, WORK, [m]).encode())
+    folders = {f.find("k:name", NS).text: f for f in root.find("k:Document", NS).findall("k:Folder", NS)}
+    names = [pm.find("k:name", NS).text for pm in folders["direction changes"].findall("k:Placemark", NS)]
+    assert names == ["r1 reverse", "r1 forward"]
+    assert "direction changes" not in {f.find("k:name", NS).text
+                                       for f in ET.fromstring(fleet_kml(FIELD, WORK, FLEET).encode())
+                                       .find("k:Document", NS).findall("k:Folder", NS)}

@@ -12,7 +12,7 @@ from conftest import shipped_fleet
 from missionkit.field import load_field
 from missionkit.fleet import Vehicle
 from missionkit.mission.densify import chord_budget, densify
-from missionkit.mission.item import MAV_CMD_DO_CHANGE_SPEED, MAV_CMD_NAV_WAYPOINT
+from missionkit.mission.item import MAV_CMD_DO_CHANGE_SPEED, MAV_CMD_DO_SET_REVERSE, MAV_CMD_NAV_WAYPOINT
 from missionkit.mission.items import SPEED_PERIOD_S, build_missions
 from missionkit.planner.clothoid import Piece, chain, sample_pieces
 from missionkit.planner.plan import plan
@@ -90,6 +90,8 @@ def test_items_are_well_formed_and_rounded(plans, missions):
             for i in m.items[1:]:
                 if i.command == MAV_CMD_NAV_WAYPOINT:
                     assert i.frame == 3 and i.param1 == 0
+                elif i.command == MAV_CMD_DO_SET_REVERSE:
+                    assert i.frame == 2 and i.param1 in (0.0, 1.0)
                 else:
                     assert (i.frame, i.param1, i.param3) == (2, 1.0, -1.0)
                     assert 0.05 <= i.param2 <= p.fleet.vehicle.max_speed_m_s and math.isfinite(i.param2)
@@ -156,3 +158,34 @@ def test_capacity_parts_fit_join_and_never_split_a_curve(plans):
             assert b.items[1].param2 == pytest.approx(commanded)
     one = build_missions(p)
     assert all(len(rm.missions) == 1 or max(len(m.items) for m in rm.missions) <= p.fleet.plan.max_mission_items for rm in one)
+
+
+def test_fishtail_cusps_carry_set_reverse_and_no_crawl(plans, missions):
+    """Every cusp of a robot's plan is a waypoint followed by DO_SET_REVERSE giving the direction of the leg
+    after it; walking the items, the direction Rover holds on each leg is the plan's, every part starts
+    forward, and no speed below half the turn speed is commanded at a cusp (Rover stops there by itself)."""
+    seen = 0
+    for f, p in plans.items():
+        for rm, traj in zip(missions[f], p.robots):
+            cusps = set(traj.cusps.tolist())
+            seen += len(cusps)
+            sample = rm.waypoints.sample
+            assert cusps <= set(sample.tolist())
+            for m in rm.missions:
+                a = m.meta["first_waypoint"]
+                backwards, w = False, a - 1
+                for it in m.items[1:]:
+                    if it.command == MAV_CMD_NAV_WAYPOINT:
+                        w += 1
+                        if w > a:
+                            assert traj.backwards[sample[w - 1]] == backwards, (f, rm.robot, w)
+                    elif it.command == MAV_CMD_DO_SET_REVERSE:
+                        assert int(sample[w]) in cusps
+                        backwards = it.param1 == 1.0
+                        assert backwards == traj.backwards[sample[w]]
+                assert not traj.backwards[sample[a]]
+            reverses = sum(it.command == MAV_CMD_DO_SET_REVERSE for m in rm.missions for it in m.items)
+            assert reverses == len(cusps)
+            slow = [c.speed for c in rm.changes if int(sample[c.target]) in cusps]
+            assert all(v >= 0.5 * min(traj.speed.max(), 1.0) for v in slow), slow
+    assert seen > 0

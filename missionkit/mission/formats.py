@@ -13,6 +13,7 @@ from typing import TYPE_CHECKING, Any, Callable, Iterator
 from missionkit.errors import InputError
 from missionkit.mission.item import (
     MAV_CMD_DO_CHANGE_SPEED,
+    MAV_CMD_DO_SET_REVERSE,
     MAV_CMD_NAV_WAYPOINT,
     MAV_FRAME_GLOBAL,
     Mission,
@@ -247,18 +248,19 @@ def _nav_items(mission: Mission) -> list[MissionItem]:
     return [it for it in mission.items if it.is_nav]
 
 
-def _speed_changes(mission: Mission) -> Iterator[tuple[MissionItem, tuple[float, float]]]:
-    """Each DO_CHANGE_SPEED item with the position of the NAV waypoint before it (home when none)."""
+def _do_items(mission: Mission, command: int) -> Iterator[tuple[MissionItem, tuple[float, float]]]:
+    """Each item of this DO command with the position of the NAV waypoint before it (home when none)."""
     at = _lonlat(mission.home)
     for it in mission.items[1:]:
         if it.is_nav:
             at = _lonlat(it)
-        elif it.command == MAV_CMD_DO_CHANGE_SPEED:
+        elif it.command == command:
             yield it, at
 
 
 def fleet_geojson(field_lonlat: Polygonal, work_lonlat: Polygonal, missions: list[Mission]) -> dict:
-    """A FeatureCollection: field, working area, each mission part's waypoints and its speed changes."""
+    """A FeatureCollection: field, working area, each mission part's waypoints, its speed changes and
+    where it changes direction (DO_SET_REVERSE)."""
     from shapely.geometry import mapping
 
     features: list[dict] = [
@@ -281,7 +283,7 @@ def fleet_geojson(field_lonlat: Polygonal, work_lonlat: Polygonal, missions: lis
                 "geometry": {"type": "LineString" if len(coords) >= 2 else "MultiPoint", "coordinates": coords},
             }
         )
-        for it, at in _speed_changes(m):
+        for it, at in _do_items(m, MAV_CMD_DO_CHANGE_SPEED):
             features.append(
                 {
                     "type": "Feature",
@@ -292,6 +294,15 @@ def fleet_geojson(field_lonlat: Polygonal, work_lonlat: Polygonal, missions: lis
                         "seq": it.seq,
                         "speed_m_s": it.param2,
                     },
+                    "geometry": {"type": "Point", "coordinates": list(at)},
+                }
+            )
+        for it, at in _do_items(m, MAV_CMD_DO_SET_REVERSE):
+            features.append(
+                {
+                    "type": "Feature",
+                    "properties": {"kind": "reverse", "robot": m.robot, "part": m.part, "seq": it.seq,
+                                   "backwards": it.param1 == 1.0},
                     "geometry": {"type": "Point", "coordinates": list(at)},
                 }
             )
@@ -341,7 +352,7 @@ def _kml_polygon_placemark(doc: ET.Element, name: str, style: str, geom: Polygon
 
 
 def fleet_kml(field_lonlat: Polygonal, work_lonlat: Polygonal, missions: list[Mission]) -> str:
-    """A Google Earth KML 2.2 document: field and working-area outlines, one line per mission part, speed changes."""
+    """A Google Earth KML 2.2 document: field and working-area outlines, one line per mission part, speed changes and direction changes."""
     root = ET.Element(f"{{{KML_NS}}}kml")
     doc = _el(root, "Document")
     _el(doc, "name", "missionkit fleet")
@@ -364,9 +375,18 @@ def fleet_kml(field_lonlat: Polygonal, work_lonlat: Polygonal, missions: list[Mi
     folder = _el(doc, "Folder")
     _el(folder, "name", "speed changes")
     for m in missions:
-        for it, (lon, lat) in _speed_changes(m):
+        for it, (lon, lat) in _do_items(m, MAV_CMD_DO_CHANGE_SPEED):
             pm = _el(folder, "Placemark")
             _el(pm, "name", f"{m.robot} {it.param2:g} m/s")
+            _el(pm, "styleUrl", f"#{style_of[m.robot]}")
+            _el(_el(pm, "Point"), "coordinates", f"{lon:.8f},{lat:.8f},0")
+    reversals = [(m, it, at) for m in missions for it, at in _do_items(m, MAV_CMD_DO_SET_REVERSE)]
+    if reversals:
+        folder = _el(doc, "Folder")
+        _el(folder, "name", "direction changes")
+        for m, it, (lon, lat) in reversals:
+            pm = _el(folder, "Placemark")
+            _el(pm, "name", f"{m.robot} {'reverse' if it.param1 == 1.0 else 'forward'}")
             _el(pm, "styleUrl", f"#{style_of[m.robot]}")
             _el(_el(pm, "Point"), "coordinates", f"{lon:.8f},{lat:.8f},0")
     ET.register_namespace("", KML_NS)

@@ -1,5 +1,6 @@
-"""Per-robot MAVLink missions: waypoints, DO_CHANGE_SPEED where that robot's speed changes, and
-parts that fit the vehicle's mission storage (ArduPilot Rover semantics, see the notes)."""
+"""Per-robot MAVLink missions: waypoints, DO_CHANGE_SPEED where that robot's speed changes,
+DO_SET_REVERSE at the cusps of a fishtail, and parts that fit the vehicle's mission storage
+(ArduPilot Rover semantics, see the notes)."""
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -10,6 +11,7 @@ from missionkit.errors import InputError
 from missionkit.mission.densify import Waypoints, densify
 from missionkit.mission.item import (
     MAV_CMD_DO_CHANGE_SPEED,
+    MAV_CMD_DO_SET_REVERSE,
     MAV_CMD_NAV_WAYPOINT,
     MAV_FRAME_GLOBAL,
     MAV_FRAME_GLOBAL_RELATIVE_ALT,
@@ -44,6 +46,18 @@ def speed_breaks(traj: Trajectory) -> np.ndarray:
     return edges[np.abs(traj.curvature[edges]) < 1e-12]
 
 
+def _waypoint_speeds(traj: Trajectory, idx: np.ndarray) -> np.ndarray:
+    """The planned speed at each waypoint, except at a cusp, where the robot is at rest: there the
+    fastest speed of the leg that follows, for Rover stops at a reversal by itself (its S-curve
+    corner) and a speed of ~0 commanded there would have it crawl the whole reverse leg."""
+    want = traj.speed[idx].astype(float)
+    cusp = np.flatnonzero(np.isin(idx, traj.cusps))
+    cusp = cusp[cusp < len(idx) - 1]
+    if len(cusp):
+        want[cusp] = [float(traj.speed[idx[j]:idx[j + 1] + 1].max()) for j in cusp]
+    return want
+
+
 def speed_changes(traj: Trajectory, wps: Waypoints, accel: float, vmax: float) -> list[SpeedChange]:
     """Where this robot's planned speed moves more than 0.05 m/s from the speed last commanded,
     a change hosted at the last waypoint a ramp at `accel` ahead of it, never two within 0.5 s
@@ -52,7 +66,7 @@ def speed_changes(traj: Trajectory, wps: Waypoints, accel: float, vmax: float) -
     seg = np.hypot(*np.diff(wps.xy, axis=0).T)
     s = np.concatenate([[0.0], np.cumsum(seg)])
     t = traj.t[idx]
-    want = np.clip(np.round(traj.speed[idx], 2), MIN_SPEED_M_S, vmax)
+    want = np.clip(np.round(_waypoint_speeds(traj, idx), 2), MIN_SPEED_M_S, vmax)
     changes = [SpeedChange(-1, 0, float(want[0]))]
     commanded, last_host, last_time = want[0], -1, -np.inf
     for j in np.flatnonzero(np.abs(np.diff(want)) > 0) + 1:
@@ -82,25 +96,39 @@ def _speed(seq: int, v: float) -> MissionItem:
     return MissionItem(seq, MAV_CMD_DO_CHANGE_SPEED, MAV_FRAME_MISSION, param1=1.0, param2=float(v), param3=-1.0)
 
 
+def _reverse(seq: int, backwards: bool) -> MissionItem:
+    return MissionItem(seq, MAV_CMD_DO_SET_REVERSE, MAV_FRAME_MISSION, param1=1.0 if backwards else 0.0)
+
+
 def _pass_cuts(traj: Trajectory, idx: np.ndarray) -> np.ndarray:
     """Waypoints where a mission may be cut: next to a straight leg (of a pass, a turn or a headland
-    round), so no curve and no transit is split and each part starts on a straight."""
-    straight = (traj.segment != _TRANSIT) & (np.abs(traj.curvature) < 1e-12)
+    round), so no curve and no transit is split and each part starts on a straight, driving forward
+    (never at a cusp)."""
+    straight = (traj.segment != _TRANSIT) & (np.abs(traj.curvature) < 1e-12) & ~traj.backwards
     pass_leg = np.minimum.reduceat(straight.astype(np.int8), idx[:-1]).astype(bool)
     ok = np.zeros(len(idx), dtype=bool)
     ok[1:] |= pass_leg
     ok[:-1] |= pass_leg
+    ok[np.isin(idx, traj.cusps)] = False
     return ok
+
+
+def reversals(traj: Trajectory, idx: np.ndarray) -> dict[int, bool]:
+    """Waypoint -> the direction Rover must take from it on (True: backwards), at every cusp."""
+    b = traj.backwards
+    return {int(j): bool(b[idx[j]]) for j in np.flatnonzero(np.isin(idx, traj.cusps))}
 
 
 def robot_missions(traj: Trajectory, wps: Waypoints, changes: list[SpeedChange], lat: np.ndarray,
                    lon: np.ndarray, robot: str, sysid: int, max_items: int) -> list[Mission]:
-    """Split one robot's waypoints and speed changes into missions of at most `max_items` items
-    (home and the part's opening speed included), cut only where `_pass_cuts` allows."""
+    """Split one robot's waypoints, speed changes and reversals into missions of at most `max_items`
+    items (home and the part's opening speed included), cut only where `_pass_cuts` allows."""
     n = wps.count
+    turns = reversals(traj, wps.sample)
     hosted = np.zeros(n, dtype=int)
     for c in changes[1:]:
         hosted[c.host] += 1
+    hosted[list(turns)] += 1
     cost = 1 + hosted
     cuttable = _pass_cuts(traj, wps.sample)
     bounds = [0]
@@ -131,6 +159,8 @@ def robot_missions(traj: Trajectory, wps: Waypoints, changes: list[SpeedChange],
         for w in range(a, b + 1):
             items.append(_nav(len(items), int(lat[w]), int(lon[w])))
             if w < b:
+                if w in turns:
+                    items.append(_reverse(len(items), turns[w]))
                 items += [_speed(len(items) + i, c.speed) for i, c in enumerate(by_host.get(w, []))]
         parts.append((a, b, tuple(items)))
     total = len(parts)
@@ -162,7 +192,7 @@ def build_missions(plan: FleetPlan, max_items: int | None = None, tolerance: flo
         raise InputError(f"--max-items: must be at least 3 (home, speed, one waypoint), got {cap}")
     out = []
     for robot, traj in zip(fleet.robots, plan.robots):
-        wps = densify(traj, tol, keep=speed_breaks(traj))
+        wps = densify(traj, tol, keep=np.union1d(speed_breaks(traj), traj.cusps))
         lon, lat = plan.field.to_wgs84(wps.xy[:, 0], wps.xy[:, 1])
         lat_i = np.round(np.asarray(lat) * 1e7).astype(np.int64)
         lon_i = np.round(np.asarray(lon) * 1e7).astype(np.int64)
