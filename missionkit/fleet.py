@@ -18,6 +18,7 @@ from missionkit.resources import missions_dir
 
 MANEUVERS = ("formation", "realign-during", "realign-before", "independent")
 TURNS = ("auto", "loop", "flat", "shifted")
+CORNERS = ("auto", "curve", "fishtail")
 NETWORK_SCHEMES = ("tcp", "tcpin", "udp", "udpin", "udpout")
 
 
@@ -46,6 +47,7 @@ class PlanSettings:
     waypoint_tolerance_m: float = 0.1
     max_mission_items: int = 655
     work_headland: bool = True
+    corners: str = "auto"
 
 
 @dataclass(frozen=True)
@@ -190,6 +192,7 @@ _VEHICLE_REQUIRED = ("wheelbase_m", "max_steer_deg", "max_steer_rate_deg_s", "ma
 _VEHICLE_OPTIONAL = ("max_accel_m_s2", "max_lateral_accel_m_s2")
 _PLAN_OPTIONAL = (
     "max_steer_deg", "maneuver", "turn", "headland_m", "waypoint_tolerance_m", "max_mission_items", "work_headland",
+    "corners",
 )
 _ROBOT_KEYS = ("name", "sysid", "connection")
 
@@ -305,6 +308,7 @@ class _Parser:
             waypoint_tolerance_m=self.number(p, "plan", "waypoint_tolerance_m", _positive, _METRES, 0.1),
             max_mission_items=self.integer(p.get("max_mission_items", 655), "plan.max_mission_items", 3, None),
             work_headland=self.flag(p.get("work_headland", True), "plan.work_headland"),
+            corners=self.choice(p, "plan", "corners", CORNERS),
         )
 
     def flag(self, value: object, name: str) -> bool:

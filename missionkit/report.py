@@ -109,12 +109,13 @@ def time_by_kind(traj: Trajectory) -> dict[str, float]:
             if (traj.segment[:-1] == i).any()}
 
 
-CSV_HEADER = "t_s,x_m,y_m,lat,lon,heading_deg,curvature_1_m,speed_m_s,segment"
+CSV_HEADER = "t_s,x_m,y_m,lat,lon,heading_deg,curvature_1_m,speed_m_s,segment,reverse"
 
 
 def trajectory_csv(plan: FleetPlan, traj: Trajectory) -> str:
     """One trajectory as CSV: time, metric and WGS84 position, heading (degrees clockwise from grid
-    north), curvature (positive to the left), speed and segment kind."""
+    north: where the robot faces), curvature (positive to the left), speed, segment kind and whether
+    it drives backwards from the sample on (1) or forwards (0)."""
     lon, lat = plan.field.to_wgs84(traj.x, traj.y)
     heading = np.degrees(np.pi / 2 - traj.heading) % 360.0
     cols = [
@@ -127,6 +128,7 @@ def trajectory_csv(plan: FleetPlan, traj: Trajectory) -> str:
         np.char.mod("%.6f", np.where(traj.curvature == 0, 0.0, traj.curvature)),
         np.char.mod("%.4f", traj.speed),
         np.asarray(SEGMENT_KINDS)[traj.segment],
+        np.where(traj.backwards, "1", "0"),
     ]
     rows = cols[0]
     for c in cols[1:]:

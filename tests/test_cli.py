@@ -132,14 +132,16 @@ def test_plan_writes_one_csv_per_robot(capsys, tmp_path):
     assert code == 0
     import numpy as np
 
-    header = "t_s,x_m,y_m,lat,lon,heading_deg,curvature_1_m,speed_m_s,segment"
+    header = "t_s,x_m,y_m,lat,lon,heading_deg,curvature_1_m,speed_m_s,segment,reverse"
     tables = {}
     for name in ("virtual", "r1", "r2", "r3"):
         lines = (tmp_path / f"{name}.csv").read_text().splitlines()
         assert lines[0] == header
         rows = [line.split(",") for line in lines[1:]]
-        assert {r[-1] for r in rows} == {"pass", "turn", "headland", "transit"}
-        tables[name] = np.array([[float(v) for v in r[:-1]] for r in rows])
+        assert {r[-2] for r in rows} == {"pass", "turn", "headland", "transit"}
+        back = np.array([r[-1] == "1" for r in rows])
+        assert back.any() and {r[-2] for r, b in zip(rows, back) if b} == {"transit"}  # fishtails back out idle
+        tables[name] = np.array([[float(v) for v in r[:-2]] for r in rows])
     t = tables["virtual"][:, 0]
     assert np.all(np.diff(t) > 0)
     for name in ("r1", "r2", "r3"):

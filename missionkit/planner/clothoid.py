@@ -15,11 +15,19 @@ from scipy.special import fresnel
 
 @dataclass(frozen=True)
 class Piece:
-    """One piece of a curvature profile: start curvature k0 (1/m), sharpness sigma (1/m²), length (m)."""
+    """One piece of a curvature profile: start curvature k0 (1/m), sharpness sigma (1/m²), length (m).
+    `reverse` pieces are straights driven backwards (the robot moves against its heading); `idle`
+    pieces are driven with the implement up (not worked)."""
 
     k0: float
     sigma: float
     length: float
+    reverse: bool = False
+    idle: bool = False
+
+    def __post_init__(self) -> None:
+        if self.reverse and (self.k0 != 0 or self.sigma != 0):
+            raise ValueError("only straight pieces can be driven in reverse")
 
     @property
     def k1(self) -> float:
@@ -121,7 +129,7 @@ def chain(pieces: list[Piece], x0: float, y0: float, h0: float) -> np.ndarray:
     if len(pieces) <= 16:
         x, y, h = x0, y0, h0
         for i, p in enumerate(pieces):
-            dx, dy = _displacement1(h, p.k0, p.sigma, p.length)
+            dx, dy = _displacement1(h, p.k0, p.sigma, -p.length if p.reverse else p.length)
             x, y, h = x + dx, y + dy, h + p.k0 * p.length + 0.5 * p.sigma * p.length**2
             poses[i + 1] = (x, y, h)
     elif pieces:
@@ -130,7 +138,8 @@ def chain(pieces: list[Piece], x0: float, y0: float, h0: float) -> np.ndarray:
         ln = np.array([p.length for p in pieces])
         turns = k0 * ln + 0.5 * sg * ln**2
         headings = h0 + np.concatenate([[0.0], np.cumsum(turns)])
-        dx, dy = displacement(headings[:-1], k0, sg, ln)
+        back = np.array([p.reverse for p in pieces])
+        dx, dy = displacement(headings[:-1], k0, sg, np.where(back, -ln, ln))
         poses[1:, 0] = x0 + np.cumsum(dx)
         poses[1:, 1] = y0 + np.cumsum(dy)
         poses[:, 2] = headings
@@ -206,7 +215,8 @@ def sample_pieces(pieces: list[Piece], poses: np.ndarray, ds) -> dict[str, np.nd
     idx = np.repeat(np.arange(len(pieces)), counts)
     first = np.concatenate([[0], np.cumsum(counts)[:-1]])
     local = (np.arange(counts.sum()) - np.repeat(first, counts)) * (ln / counts)[idx]
-    dx, dy = displacement(poses[idx, 2], k0[idx], sg[idx], local)
+    back = np.array([p.reverse for p in pieces])
+    dx, dy = displacement(poses[idx, 2], k0[idx], sg[idx], np.where(back[idx], -local, local))
     starts = np.concatenate([[0.0], np.cumsum(ln)])
     x = np.append(poses[idx, 0] + dx, poses[-1, 0])
     y = np.append(poses[idx, 1] + dy, poses[-1, 1])

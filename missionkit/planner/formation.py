@@ -77,6 +77,7 @@ def offset_trajectory(virtual: Trajectory, name: str, offset_m: float) -> Trajec
         speed=virtual.speed * factor,
         t=virtual.t,
         segment=virtual.segment,
+        reverse=virtual.reverse,
     )
 
 
@@ -122,4 +123,4 @@ def label_work(traj: Trajectory, mainland) -> Trajectory:
         out = on_pass[~shapely.contains_xy(mainland, mx, my)]
         seg[out] = SEGMENT_KINDS.index("turn")
         seg[-1] = seg[-2]
-    return Trajectory(traj.name, traj.x, traj.y, traj.heading, traj.curvature, traj.speed, traj.t, seg)
+    return Trajectory(traj.name, traj.x, traj.y, traj.heading, traj.curvature, traj.speed, traj.t, seg, traj.reverse)

@@ -33,6 +33,8 @@ from missionkit.planner.passes import Passes
 from missionkit.planner.route_planning import mainland_legs, work_marks
 from missionkit.planner.clearance import fleet_clearance
 from missionkit.planner.route_planning.headland import headland_legs
+from missionkit.planner.path_planning.fishtail import with_fishtails
+from missionkit.planner.speed import ramp_length
 from missionkit.planner.sampling import RAMP_DS_M, Leg, reversed_legs, route_trajectory
 from missionkit.planner.trajectory import SEGMENT_KINDS, Trajectory
 
@@ -42,6 +44,8 @@ GOOD_COVER = 0.98  # a way that covers this share of the field (within MAX_TWICE
 MAX_TWICE = 0.05  # share of the field a way may work twice and still be chosen for what it covers
 TRANSIT_TRIES = 1  # transits tried per pair of cells at most, when backtracking
 STRIP_REACH = 1.0  # the same for strips along one direction, whose pass grids do not line up
+FISHTAIL_AUTO_SHARE = 0.25  # corners: auto makes a fishtail where it works this many fleet widths squared more
+FISHTAIL_MIN_GAIN_M2 = 0.5  # corners: fishtail makes one wherever it works this much more
 
 
 @dataclass(frozen=True, eq=False)
@@ -157,6 +161,12 @@ def _round_legs(area: BaseGeometry, headland: Headland, pose, label: str, fleet:
         return [], []
     legs, missed = headland_legs(pose if pose is not None else inner[0][0], loops, clear,
                                  dyn.curvature_1_m, dyn.sharpness_1_m2)
+    if fleet.plan.corners != "curve":
+        width = headland.width_m
+        gain = FISHTAIL_MIN_GAIN_M2 if fleet.plan.corners == "fishtail" else FISHTAIL_AUTO_SHARE * width * width
+        run = ramp_length(min(dyn.turn_speed_m_s, fleet.plan.speed_m_s), 0.0, fleet.vehicle.max_accel_m_s2) + 1e-6
+        legs = [dataclasses.replace(leg, pieces=with_fishtails(leg.start, leg.pieces, clear, width, gain, run)[0])
+                if leg.kind == "headland" else leg for leg in legs]
     notes = []
     if skipped or missed:
         notes.append(f"{label}: {skipped + len(missed)} headland ring(s) left unworked: too small to drive "

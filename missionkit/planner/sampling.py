@@ -13,6 +13,7 @@ from missionkit.planner.trajectory import SEGMENT_KINDS, Trajectory
 
 CURVE_DS_M = 0.1
 RAMP_DS_M = 0.25
+MIN_CUT_M = 1e-3
 
 
 @dataclass(frozen=True)
@@ -48,14 +49,19 @@ def reversed_legs(legs: list[Leg] | tuple[Leg, ...]) -> list[Leg]:
     out = []
     for leg in reversed(legs):
         x, y, h = leg.end
-        pieces = tuple(Piece(-p.k1, p.sigma, p.length) for p in reversed(leg.pieces))
+        pieces = tuple(Piece(-p.k1, p.sigma, p.length, p.reverse, p.idle) for p in reversed(leg.pieces))
         out.append(Leg(leg.kind, (x, y, h + np.pi), pieces, tuple(sorted(leg.length - m for m in leg.marks))))
     return out
 
 
 def _cut_straight(p: Piece, pose: np.ndarray, cuts: list[float]) -> tuple[list[Piece], list[tuple[float, float, float]]]:
     """A straight piece cut at the given distances from its start."""
-    edges = sorted({min(max(float(c), 0.0), p.length) for c in (0.0, *cuts, p.length)})
+    inner = sorted(c for c in (float(c) for c in cuts) if MIN_CUT_M <= c <= p.length - MIN_CUT_M)
+    edges = [0.0]
+    for c in inner:
+        if c - edges[-1] >= MIN_CUT_M:
+            edges.append(c)
+    edges.append(p.length)
     x, y, h = (float(v) for v in pose)
     c, s = math.cos(h), math.sin(h)
     pieces, poses = [], []
@@ -67,14 +73,15 @@ def _cut_straight(p: Piece, pose: np.ndarray, cuts: list[float]) -> tuple[list[P
 
 
 def route_trajectory(legs: list[Leg], turn_speed: float, cruise: float, accel: float) -> Trajectory:
-    """Sample every leg: curves every CURVE_DS_M, straights at their ends and densely (RAMP_DS_M)
-    where the speed ramps between cruise and the turn speed, and at every leg mark."""
+    """Sample every leg: curves and reverse straights every CURVE_DS_M, straights at their ends and
+    densely (RAMP_DS_M) where the speed ramps between cruise and the turn speed, or down to rest
+    at a cusp, and at every leg mark. Reverse straights are driven at the turn speed; reverse and
+    idle pieces are `transit` (not worked)."""
     ramp = ramp_length(cruise, turn_speed, accel)
-    pieces: list[Piece] = []
-    poses: list[np.ndarray] = []
-    kinds: list[int] = []
-    dense: list[bool] = []
+    stop_ramp = ramp_length(cruise, 0.0, accel)
+    flat: list[tuple[Piece, np.ndarray, int, tuple[float, ...]]] = []
     end = None
+    transit = SEGMENT_KINDS.index("transit")
     for leg in legs:
         lp = list(leg.pieces)
         if not lp:
@@ -83,28 +90,43 @@ def route_trajectory(legs: list[Leg], turn_speed: float, cruise: float, accel: f
         offset = 0.0
         k = SEGMENT_KINDS.index(leg.kind)
         for p, pose in zip(lp, chained[:-1]):
-            curved = p.k0 != 0 or p.sigma != 0
-            if curved:
-                pieces.append(p), poses.append(pose), kinds.append(k), dense.append(True)
-            else:
-                r = min(ramp, p.length / 2)
-                marks = [m - offset for m in leg.marks if offset < m < offset + p.length]
-                cut_p, cut_pose = _cut_straight(p, pose, sorted(marks + [r, p.length - r]))
-                ends = np.cumsum([q.length for q in cut_p])
-                starts = ends - [q.length for q in cut_p]
-                for q, qp, a, b in zip(cut_p, cut_pose, starts, ends):
-                    pieces.append(q), poses.append(qp), kinds.append(k)
-                    dense.append(a < r - 1e-9 or b > p.length - r + 1e-9)
+            marks = tuple(m - offset for m in leg.marks if offset < m < offset + p.length)
+            flat.append((p, pose, transit if (p.reverse or p.idle) else k, marks))
             offset += p.length
         end = chained[-1]
+    back = np.array([p.reverse for p, *_ in flat], dtype=bool)
+    cusp_before = np.concatenate([[False], back[1:] != back[:-1]])
+    cusp_after = np.concatenate([back[1:] != back[:-1], [False]])
+    pieces: list[Piece] = []
+    poses: list[np.ndarray] = []
+    kinds: list[int] = []
+    dense: list[bool] = []
+    for i, (p, pose, k, marks) in enumerate(flat):
+        if p.k0 != 0 or p.sigma != 0 or p.reverse:
+            pieces.append(p), poses.append(pose), kinds.append(k), dense.append(True)
+            continue
+        r0 = min(stop_ramp if cusp_before[i] else ramp, p.length)
+        r1 = min(stop_ramp if cusp_after[i] else ramp, p.length)
+        if r0 + r1 > p.length:
+            r0 = r1 = p.length / 2
+        cut_p, cut_pose = _cut_straight(p, pose, sorted([*marks, r0, p.length - r1]))
+        ends = np.cumsum([q.length for q in cut_p])
+        starts = ends - [q.length for q in cut_p]
+        for q, qp, a, b in zip(cut_p, cut_pose, starts, ends):
+            pieces.append(q), poses.append(qp), kinds.append(k)
+            dense.append(a < r0 - 1e-9 or b > p.length - r1 + 1e-9)
     pose_arr = np.vstack([np.asarray(poses, dtype=float).reshape(-1, 3), end[None, :]])
     kind_arr = np.asarray(kinds)
-    curved = np.array([p.k0 != 0 or p.sigma != 0 for p in pieces])
-    ds = np.where(curved, CURVE_DS_M, np.where(np.asarray(dense), RAMP_DS_M, np.inf))
+    slow = np.array([p.k0 != 0 or p.sigma != 0 or p.reverse for p in pieces])
+    reverse = np.array([p.reverse for p in pieces], dtype=bool)
+    ds = np.where(slow, CURVE_DS_M, np.where(np.asarray(dense), RAMP_DS_M, np.inf))
     smp = sample_pieces(pieces, pose_arr, ds)
     lengths = np.array([p.length for p in pieces])
     starts = np.concatenate([[0.0], np.cumsum(lengths)])
-    v = speed_profile(smp["s"], starts[:-1][curved], starts[1:][curved], cruise, turn_speed, accel)
+    stops = starts[1:-1][reverse[1:] != reverse[:-1]]
+    v = speed_profile(smp["s"], starts[:-1][slow], starts[1:][slow], cruise, turn_speed, accel, stops)
+    back_smp = reverse[smp["piece"]]
+    back_smp[-1] = False
     return Trajectory(
         name="virtual",
         x=smp["x"],
@@ -114,4 +136,5 @@ def route_trajectory(legs: list[Leg], turn_speed: float, cruise: float, accel: f
         speed=v,
         t=time_stamps(smp["s"], v),
         segment=kind_arr[smp["piece"]].astype(np.uint8),
+        reverse=back_smp if back_smp.any() else None,
     )

@@ -11,10 +11,16 @@ def ramp_length(cruise: float, low: float, accel: float) -> float:
 
 
 def speed_profile(s: np.ndarray, curve_starts: np.ndarray, curve_ends: np.ndarray,
-                  cruise: float, turn_speed: float, accel: float) -> np.ndarray:
+                  cruise: float, turn_speed: float, accel: float, stops: np.ndarray | None = None) -> np.ndarray:
     """Speed at arc lengths s: turn_speed inside the curved intervals, cruise far from them, and
-    sqrt(turn_speed² + 2·a·distance) in between (decelerate before, accelerate after)."""
+    sqrt(turn_speed² + 2·a·distance) in between (decelerate before, accelerate after); at rest at
+    every `stops` arc length (a cusp), within sqrt(2·a·distance) of it."""
     v = np.full(s.shape, cruise)
+    if stops is not None and len(stops):
+        stops = np.sort(np.asarray(stops, float))
+        j = np.clip(np.searchsorted(stops, s), 1, len(stops)) if len(stops) > 1 else np.ones(len(s), dtype=int)
+        near = np.minimum(np.abs(s - stops[j - 1]), np.abs(s - stops[np.minimum(j, len(stops) - 1)]))
+        v = np.minimum(v, np.sqrt(2 * accel * near))
     if len(curve_starts) == 0:
         return v
     nxt = np.searchsorted(curve_starts, s, side="left")
@@ -24,7 +30,7 @@ def speed_profile(s: np.ndarray, curve_starts: np.ndarray, curve_ends: np.ndarra
     inside = (np.searchsorted(curve_starts, s, side="right") - 1) == (np.searchsorted(curve_ends, s, side="left"))
     gap = np.maximum(np.minimum(to_next, from_prev), 0.0)
     v = np.minimum(v, np.sqrt(turn_speed**2 + 2 * accel * gap))
-    return np.where(inside, turn_speed, v)
+    return np.where(inside, np.minimum(v, turn_speed), v)
 
 
 def time_stamps(s: np.ndarray, v: np.ndarray) -> np.ndarray:

@@ -11,8 +11,9 @@ WORKED_KINDS = ("pass", "headland")
 
 @dataclass(frozen=True, eq=False)
 class Trajectory:
-    """Samples of one path: position (m, metric CRS), heading (rad, from +x), curvature (1/m,
-    positive to the left), speed (m/s), time (s) and segment kind (index into SEGMENT_KINDS)."""
+    """Samples of one path: position (m, metric CRS), heading (rad, from +x: where the robot faces),
+    curvature (1/m, positive to the left), speed (m/s), time (s), segment kind (index into
+    SEGMENT_KINDS) and, where given, whether the robot drives backwards from each sample on."""
 
     name: str
     x: np.ndarray
@@ -22,6 +23,18 @@ class Trajectory:
     speed: np.ndarray
     t: np.ndarray
     segment: np.ndarray
+    reverse: np.ndarray | None = None
+
+    @property
+    def backwards(self) -> np.ndarray:
+        """Per sample: the robot reverses from it to the next (all False for forward-only paths)."""
+        return np.zeros(len(self.x), dtype=bool) if self.reverse is None else self.reverse
+
+    @property
+    def cusps(self) -> np.ndarray:
+        """Samples where the direction of travel changes (the robot is at rest there)."""
+        b = self.backwards
+        return np.flatnonzero(b[1:] != b[:-1]) + 1 if len(b) > 1 else np.zeros(0, dtype=int)
 
     @property
     def s(self) -> np.ndarray:

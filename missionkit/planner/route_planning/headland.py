@@ -26,7 +26,8 @@ def connect_clear(start, goal, kappa: float, sigma: float, clearance) -> tuple[P
 
 def split_piece(p: Piece, s: float) -> tuple[Piece, Piece]:
     """A piece cut at arc length s into two that chain into it."""
-    return Piece(p.k0, p.sigma, s), Piece(p.k0 + p.sigma * s, p.sigma, p.length - s)
+    return (Piece(p.k0, p.sigma, s, p.reverse, p.idle),
+            Piece(p.k0 + p.sigma * s, p.sigma, p.length - s, p.reverse, p.idle))
 
 
 def loop_from(pieces: tuple[Piece, ...], start: tuple[float, float, float], s: float):
@@ -49,7 +50,7 @@ def loop_from(pieces: tuple[Piece, ...], start: tuple[float, float, float], s: f
 
 def reversed_loop(pieces: tuple[Piece, ...], start: tuple[float, float, float]):
     """The same closed loop driven the other way round, from the same point."""
-    back = tuple(Piece(-p.k1, p.sigma, p.length) for p in reversed(pieces))
+    back = tuple(Piece(-p.k1, p.sigma, p.length, p.reverse, p.idle) for p in reversed(pieces))
     return (start[0], start[1], start[2] + math.pi), back
 
 
