@@ -114,6 +114,12 @@ def test_crossings_of_the_planned_path_are_matched_on_the_branch_driven(f5, r1):
     gap = r1.s[pairs[:, 1]] - r1.s[pairs[:, 0]]
     crossings = pairs[(gap > 2 * WINDOW_M)]
     assert len(crossings) >= f5.turn_counts["loop"]
+    # a fishtail retraces its line: a previous match 3 m back across a cusp is on the other branch by right
+    near_cusp = lambda s: np.abs(s[:, None] - 2.0 - r1.cusps[None, :]).min(axis=1) < 2.5 if len(r1.cusps) else \
+        np.zeros(len(s), dtype=bool)
+    s_mid_all = r1.s[:-1] + r1.length / 2
+    crossings = crossings[~near_cusp(s_mid_all[crossings[:, 0]]) & ~near_cusp(s_mid_all[crossings[:, 1]])]
+    assert len(crossings) >= f5.turn_counts["loop"]
     rng = np.random.default_rng(5)
     s_mid = r1.s[:-1] + r1.length / 2
     for i, j in crossings:
@@ -139,8 +145,14 @@ def test_noisy_walk_along_r1_is_monotone_and_never_matches_the_neighbouring_pass
     s, cross = np.array(got).T
     assert np.all(np.diff(reached) >= 0)
     assert np.abs(cross).max() <= NOISE_M + 1e-9
-    # on a curve of radius R, noise n moves the closest point by up to n·R/(R − n): < 0.45 m for R ≥ 1 m
-    assert np.abs(s - s_true).max() < 0.45
+    # on a curve of radius R, noise n moves the closest point by up to n·R/(R − n): < 0.45 m for R ≥ 1 m;
+    # next to a fishtail's cusp the line is driven both ways and a fix cannot tell the branches apart
+    # within its noise, so there the match may be the mirror point (< 1.5 m off)
+    err = np.abs(s - s_true)
+    at_cusp = (np.abs(s_true[:, None] - r1.cusps[None, :]).min(axis=1) < 1.5 if len(r1.cusps)
+               else np.zeros(len(s_true), dtype=bool))
+    assert err[~at_cusp].max() < 0.45
+    assert err.max() < 1.5
     assert reached[-1] > r1.length_m - 1.0
 
 
@@ -288,3 +300,46 @@ def test_mismatched_inputs_are_refused(f5, paths):
         step(ClockState(0.0, (0.0, 0.0)), [at(p, 0.0) for p in paths], 0.2, limits_for(f5), paths)
     with pytest.raises(ValueError, match="max speeds"):
         ClockLimits((3.5, 3.5), (1.0,))
+
+
+def fishtail_line() -> PathIndex:
+    """Forward 10 m east, back 6 m along the same line, forward 12 m: cusps at s = 10 and s = 16."""
+    pts = np.array([[0.0, 0.0], [10.0, 0.0], [4.0, 0.0], [16.0, 0.0]])
+    t = polyline("fishtail", pts, np.zeros(4, dtype=np.uint8), 1.0)
+    from dataclasses import replace
+    t = replace(t, heading=np.zeros(4), reverse=np.array([False, True, False, False]))
+    return path_index(t)
+
+
+def test_a_retraced_line_is_matched_on_the_branch_being_driven_across_both_cusps():
+    """A noisy walk along the fishtail (fixes every 0.2 m, ±0.1 m across): the match follows the true arc
+    length through both reversals, and a robot short of a cusp by more than the reach stays before it."""
+    p = fishtail_line()
+    assert p.cusps.tolist() == [10.0, 16.0] and p.reverse.tolist() == [False, True, False]
+    rng = np.random.default_rng(3)
+    prev = None
+    for s_true in np.arange(0.0, 28.0, 0.2):
+        x = s_true if s_true <= 10 else (20 - s_true if s_true <= 16 else s_true - 12)
+        prev = locate(p, x + rng.uniform(-0.02, 0.02), rng.uniform(-0.1, 0.1), prev, 6.0)
+        assert prev.s == pytest.approx(s_true, abs=0.35), s_true
+        assert p.backwards(prev.leg) == (10.0 <= prev.s < 16.0) or abs(prev.s - 10.0) < 1e-9
+    short = locate(p, 9.5, 0.0, behind(9.0, 0.0), 6.0)
+    assert short.s == pytest.approx(9.5) and not p.backwards(short.leg)
+    there = locate(p, 9.8, 0.0, short, 6.0)
+    assert there.s == pytest.approx(9.8) and there.reached_s == pytest.approx(9.8)
+    turned = locate(p, 9.8, 0.0, there, 6.0)
+    assert turned.s == pytest.approx(10.2) and p.backwards(turned.leg)
+
+
+def test_tangent_and_steering_never_read_across_a_cusp():
+    """At 0.1 m before the first cusp the path's direction of travel is east, just after it west; a robot
+    facing east on the reverse leg, on the line, is asked for no turn (its direction of travel is west)."""
+    from missionkit.drive.guidance import tangent_curvature
+    from missionkit.drive.steering import turn_rate
+    p = fishtail_line()
+    before, _ = tangent_curvature(p, 9.9, 0.3, p.run(0))
+    after, k = tangent_curvature(p, 10.1, 0.3, p.run(1))
+    assert before == pytest.approx(0.0, abs=1e-9) and abs(after) == pytest.approx(np.pi) and k == 0.0
+    on_reverse = locate(p, 8.0, 0.0, Progress(12.0, 0.0, 0.0, "pass", 1, 12.0), 1.0)
+    assert turn_rate(p, on_reverse, 0.0, 1.0) == pytest.approx(0.0, abs=1e-9)
+    assert turn_rate(p, on_reverse, 0.1, 1.0) < 0

@@ -55,15 +55,18 @@ def point_at(index: PathIndex, s: float) -> tuple[float, float, float, float]:
             float(index.dx[k] / ln), float(index.dy[k] / ln))
 
 
-def tangent_curvature(index: PathIndex, s: float, half_m: float) -> tuple[float, float]:
-    """The path's direction at arc length s (rad, counter-clockwise from +x) and its curvature (1/m, left
-    turns positive), from chords `half_m` long on either side so that a densified polyline reads smooth;
-    within 2·half_m of an end, those of the path's first or last 4·half_m."""
-    half = min(half_m, index.length_m / 4)
+def tangent_curvature(index: PathIndex, s: float, half_m: float,
+                      run: tuple[float, float] | None = None) -> tuple[float, float]:
+    """The path's direction of travel at arc length s (rad, counter-clockwise from +x) and its curvature
+    (1/m, left turns positive), from chords `half_m` long on either side so that a densified polyline
+    reads smooth; within 2·half_m of an end of the path (or of `run`, the stretch between two cusps that
+    s lies on), those of its first or last 4·half_m, so that no chord spans a change of direction."""
+    lo, hi = run if run is not None else (0.0, index.length_m)
+    half = min(half_m, (hi - lo) / 4)
     if half <= 0:
-        _, _, ux, uy = point_at(index, s)
+        _, _, ux, uy = point_at(index, min(max(s, lo), hi))
         return math.atan2(uy, ux), 0.0
-    s = min(max(s, 2 * half), index.length_m - 2 * half)
+    s = min(max(s, lo + 2 * half), hi - 2 * half)
     pts = [point_at(index, s + k * half)[:2] for k in (-2, -1, 0, 1, 2)]
     (x0, y0), (x1, y1), (x2, y2), (x3, y3), (x4, y4) = pts
     a_in = math.atan2(y2 - y0, x2 - x0)
@@ -92,7 +95,8 @@ def velocity_target(index: PathIndex, progress: Progress, x: float, y: float, sp
         return speed_m_s * ex / d, speed_m_s * ey / d
     px, py, ux, uy = point_at(index, progress.s)
     lateral = (y - py) * ux - (x - px) * uy
-    heading, curvature = tangent_curvature(index, progress.s + speed_m_s * guidance.lead_s, guidance.curve_m)
+    heading, curvature = tangent_curvature(index, progress.s + speed_m_s * guidance.lead_s, guidance.curve_m,
+                                           index.run(progress.leg))
     turning_speed = speed_m_s if ground_speed_m_s is None else max(ground_speed_m_s, 0.0)
     offset = turning_speed * curvature / guidance.heading_p - math.atan(lateral / ahead)
     heading += min(max(offset, -MAX_OFFSET_RAD), MAX_OFFSET_RAD)

@@ -2,8 +2,8 @@
 heading and cross-track errors, so that no heading controller's lag sits between the plan and the wheels.
 
 Rover 4.7 takes a SET_POSITION_TARGET with velocity and yaw rate (position, acceleration and yaw
-ignored) as a speed |v| and a turn rate for its steering-rate controller, and stops 3 s after the last
-one. With heading error θ (robot heading − path heading) and cross-track error e (left of the path
+ignored) as a speed (backwards when vx < 0) and a turn rate for its steering-rate controller, and
+stops 3 s after the last one. With heading error θ (robot heading − path heading) and cross-track error e (left of the path
 positive), the kinematic path-following law ω = v·κ(s + v·lead) − k_θ·θ − k_e·v·(e + I/T_i) with
 k_e = 1/D² and k_θ = 2·v/D settles both errors over about D metres without overshoot; the integral
 I of e over time (held by the caller, `integrate`) takes out a steady offset (a steering trim) in T_i.
@@ -52,11 +52,14 @@ def turn_rate(index: PathIndex, progress: Progress, yaw_rad: float, speed_m_s: f
     """Turn rate (rad/s, counter-clockwise in the plan's frame) for a robot matched at `progress`, heading
     `yaw_rad` (counter-clockwise from +x), commanded `speed_m_s`, with cross-track integral
     `integral_m_s` (the module's law). The feed-forward v·κ uses `ground_speed_m_s` when given: Rover
-    turns at the rate asked whatever its speed, and its speed lags the command."""
+    turns at the rate asked whatever its speed, and its speed lags the command. On a leg driven in
+    reverse the law steers the direction of travel, yaw + π, whose rate is the same turn rate."""
     v = max(speed_m_s if ground_speed_m_s is None else ground_speed_m_s, 0.0)
-    path_heading, _ = tangent_curvature(index, progress.s, steering.curve_m)
-    _, kappa = tangent_curvature(index, progress.s + v * steering.lead_s, steering.curve_m)
-    theta = math.remainder(yaw_rad - path_heading, math.tau)
+    run = index.run(progress.leg)
+    path_heading, _ = tangent_curvature(index, progress.s, steering.curve_m, run)
+    _, kappa = tangent_curvature(index, progress.s + v * steering.lead_s, steering.curve_m, run)
+    motion = yaw_rad + (math.pi if index.backwards(progress.leg) else 0.0)
+    theta = math.remainder(motion - path_heading, math.tau)
     theta = min(max(theta, -steering.max_heading_rad), steering.max_heading_rad)
     d = steering.settle_m
     e = progress.cross_track_m + integral_m_s / steering.integral_s

@@ -495,6 +495,8 @@ class FleetDrive:
             self.progress[i] = locate(self.paths[i], x, y, self.progress[i], WINDOW_M)
         s = self.progress[i].s if self.progress[i] is not None else 0.0
         x, y, ux, uy = point_at(self.paths[i], s)
+        if self.progress[i] is not None and self.paths[i].backwards(self.progress[i].leg):
+            ux, uy = -ux, -uy
         lon, lat = self.plan.field.to_wgs84(x, y)
         vn, ve = self._to_true(ux, uy)
         return float(lat), float(lon), math.degrees(math.atan2(ve, vn)) % 360.0
@@ -676,19 +678,21 @@ class FleetDrive:
         self._show(now, fe)
 
     def _target(self, i: int, j: DriveJob, xy: tuple[float, float], v: float):
-        """Robot i's SET_POSITION_TARGET_GLOBAL_INT for this step: speed and turn rate (`turn-rate`), or a
-        velocity whose direction Rover's heading controller follows (`heading`). At rest it still says which
-        way the path goes, at a speed that does not move it."""
+        """Robot i's SET_POSITION_TARGET_GLOBAL_INT for this step: speed and turn rate (`turn-rate`, and on
+        every leg driven in reverse, for a velocity alone cannot ask Rover to back up), or a velocity whose
+        direction Rover's heading controller follows (`heading`). At rest it still says which way the path
+        goes, at a speed that does not move it."""
         v = max(v, 1e-3)
         ground = math.hypot(j.fix.vn, j.fix.ve)
-        if self.o.steer == "turn-rate" and j.telemetry.heading_deg is not None:
+        backwards = self.paths[i].backwards(self.progress[i].leg)
+        if (self.o.steer == "turn-rate" or backwards) and j.telemetry.heading_deg is not None:
             h = math.radians(j.telemetry.heading_deg)
             gx, gy = self._to_grid(math.cos(h), math.sin(h))
             omega = turn_rate(self.paths[i], self.progress[i], math.atan2(gy, gx), v, self.o.steering,
                               self.xte_integral[i], ground_speed_m_s=ground)
             return mav.MAVLink_set_position_target_global_int_message(
                 0, j.robot.sysid, j.component, mav.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, SPEED_AND_TURN_RATE, 0, 0, 0.0,
-                v, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -omega)
+                -v if backwards else v, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -omega)
         vx, vy = velocity_target(self.paths[i], self.progress[i], xy[0], xy[1], v, self.o.guidance,
                                  ground_speed_m_s=ground)
         vn, ve = self._to_true(vx, vy)
