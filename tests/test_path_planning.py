@@ -351,3 +351,61 @@ def test_lane_change_is_the_shortest_s_curve(offset):
 def test_no_lane_change_for_no_offset():
     assert lane_change(0.0, KAPPA, SIGMA) == ()
     assert lane_change_forward(0.0, KAPPA, SIGMA) == 0.0
+
+
+def _square_loop(K: float = 0.25, S: float = 0.1):
+    """One robot (1 m wide) round a 40 m square field, its centre on the line 0.5 m inside, CC corners
+    of radius 4 m: (start pose, pieces, the centre's allowed area)."""
+    from missionkit.planner.clothoid import cc_displacement, cc_turn
+    d, _ = cc_displacement(math.pi / 2, K, S, 0.0)
+    turn = cc_turn(math.pi / 2, K, S)
+    pieces = [Piece(0.0, 0.0, 39.5 - d - 20.0)] + turn
+    for _ in range(3):
+        pieces += [Piece(0.0, 0.0, 39.0 - 2 * d)] + turn
+    pieces += [Piece(0.0, 0.0, 20.0 - 0.5 - d)]
+    return (20.0, 0.5, 0.0), tuple(pieces), shapely.box(0.5, 0.5, 39.5, 39.5)
+
+
+def _worked(start, pieces, width: float = 1.0):
+    poses = chain(list(pieces), *start)
+    strips = []
+    for p, q in zip(pieces, poses):
+        if not (p.idle or p.reverse):
+            smp = sample_pieces([p], np.array([q]), 0.05)
+            strips.append(shapely.LineString(np.column_stack([smp["x"], smp["y"]])).buffer(width / 2, cap_style="flat"))
+    return shapely.union_all(strips), poses
+
+
+def test_fishtails_work_a_square_fields_corners_to_the_tip_and_end_where_the_curves_do():
+    """The CC corners of radius 4 m leave the square's corner tips unworked (88 % of the 1 m edge strip);
+    a fishtail at each of the four corners (forward into it, straight back, idle turn, back into the next
+    edge) works 99.8 %, keeps the robot inside on every sample, reverses on straights only, and ends the
+    loop at the pose the curves did."""
+    from missionkit.planner.path_planning.fishtail import with_fishtails
+    from missionkit.planner.path_planning.ring import allowed_violation
+    start, pieces, allowed = _square_loop()
+    out, done = with_fishtails(start, pieces, allowed_violation(allowed), 1.0, 0.5, 1.0)
+    assert done == 4
+    strip = shapely.box(0, 0, 40, 40).difference(shapely.box(1, 1, 39, 39))
+    curves, curve_poses = _worked(start, pieces)
+    tails, tail_poses = _worked(start, out)
+    assert curves.intersection(strip).area / strip.area < 0.9
+    assert tails.intersection(strip).area / strip.area > 0.995
+    assert tail_poses[-1] == pytest.approx(curve_poses[-1], abs=1e-9)
+    assert all(p.k0 == 0 and p.sigma == 0 for p in out if p.reverse)
+    assert sum(p.reverse for p in out) == 8
+    smp = sample_pieces(list(out), tail_poses, 0.05)
+    assert allowed_violation(allowed)(smp["x"], smp["y"], smp["heading"]).max() < 1e-5
+    for vx, vy in ((39.5, 0.5), (39.5, 39.5), (0.5, 39.5), (0.5, 0.5)):
+        assert np.hypot(smp["x"] - vx, smp["y"] - vy).min() < 0.11
+
+
+def test_no_fishtail_where_the_corner_gains_less_than_asked_or_is_gentler_than_30_degrees():
+    from missionkit.planner.path_planning.fishtail import with_fishtails
+    from missionkit.planner.path_planning.ring import allowed_violation
+    start, pieces, allowed = _square_loop()
+    assert with_fishtails(start, pieces, allowed_violation(allowed), 1.0, 1e6, 1.0) == (pieces, 0)
+    room = allowed_violation(shapely.box(-5, -30, 60, 30))
+    for degrees, expected in ((20.0, 0), (40.0, 1)):
+        bend = (Piece(0.0, 0.0, 20.0), *cc_turn(math.radians(degrees), 0.25, 0.1), Piece(0.0, 0.0, 20.0))
+        assert with_fishtails((0.0, 0.0, 0.0), bend, room, 1.0, 0.0, 1.0)[1] == expected

@@ -13,6 +13,7 @@ from missionkit.planner.clothoid import Piece, chain, sample_pieces
 
 MIN_DEFLECTION_RAD = math.radians(30.0)
 REACH_DS_M = 0.1
+REACH_TOL_M = 1e-6
 MIN_SPUR_M = 0.2
 B_TRIES = 12
 CURVE_DS_M = 0.25
@@ -52,7 +53,7 @@ def reach(clearance, pose: np.ndarray, sign: float, longest: float) -> float:
     d = np.arange(0.0, longest + REACH_DS_M / 2, REACH_DS_M)
     x = pose[0] + sign * d * math.cos(pose[2])
     y = pose[1] + sign * d * math.sin(pose[2])
-    bad = np.flatnonzero(clearance(x, y, np.full(len(d), pose[2])) > 0)
+    bad = np.flatnonzero(clearance(x, y, np.full(len(d), pose[2])) > REACH_TOL_M)
     if not len(bad):
         return float(d[-1])
     return float(d[bad[0] - 1]) if bad[0] > 0 else 0.0
