@@ -13,7 +13,7 @@ from missionkit.planner.clothoid import Piece, chain, sample_pieces
 
 MIN_DEFLECTION_RAD = math.radians(30.0)
 REACH_DS_M = 0.1
-REACH_TOL_M = 1e-6
+REACH_TOL_M = 1e-9
 MIN_SPUR_M = 0.2
 B_TRIES = 12
 CURVE_DS_M = 0.25
