@@ -370,3 +370,23 @@ def test_drive_fails_before_moving_when_a_robot_does_not_answer():
         armed = [v.armed for v in vehicles]
     assert out.result == "failed" and "r3" in out.reason
     assert armed == [False, False]
+
+
+def test_guided_drive_through_fishtails_backs_up_at_every_cusp_and_keeps_the_formation():
+    """A 25 m square for paper-n3: headland rounds with a fishtail at every corner (28 cusps per robot).
+    GUIDED drives it to the end within the default limits, every robot passing within 0.3 m of each of
+    its cusps (the tips it must back out of)."""
+    p = plan(metric_field(rectangle(25.0, 25.0, 30.0)), local_fleet())
+    assert all(len(r.cusps) >= 8 for r in p.robots)
+    with autopilots_for(p) as (p, vehicles):
+        out = drive(p, DriveOptions(command="guided", steer=STEER))
+    assert out.result == "completed", out.reason
+    s = out.summary
+    assert all(r["completed"] for r in s["robots"])
+    assert s["formation_error_m"]["max"] < 0.5, s
+    assert s["min_separation_m"] > 1.0 - 0.3, s
+    assert s["duration_s"] < 1.4 * s["planned_duration_s"], s
+    x, y = out.log.column("x_m"), out.log.column("y_m")
+    for i, r in enumerate(p.robots):
+        gap = np.hypot(x[:, i][:, None] - r.x[r.cusps][None, :], y[:, i][:, None] - r.y[r.cusps][None, :]).min(axis=0)
+        assert gap.max() < 0.3, (r.name, gap.max())
