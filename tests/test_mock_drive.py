@@ -441,12 +441,13 @@ def test_f5_leading_portion_drives_like_real_sitl():
 @pytest.mark.slow
 def test_f5_whole_missions_reach_mission_complete_in_the_time_real_sitl_takes():
     """Part 1 of every robot's F5 mission (three mocks at speedup 60, about 90 s): "Mission Complete"
-    after the planned time to its last waypoint x 1.165 (real SITL on the same missions, with
-    rover-tracking.parm: 4334-5409 s for 3718-4625 s planned, x1.161-1.170) within 3 %, then stopped
+    after the planned time to its last waypoint x 1.168 (real SITL on the same missions, with
+    rover-tracking.parm: 4243-5131 s for 3651-4366 s planned, x1.162-1.175, 4 to 28 DO_SET_REVERSE
+    among them) within 3 %, then stopped
     in AUTO as Rover 4.7 stays."""
     p, figures, recs, modes = drive_fleet("F5", "paper-n3", 5600.0, 60.0, TRACKING)
     for f, r in zip(figures, recs):
-        assert f["complete_s"] == pytest.approx(1.165 * f["plan_s"], rel=0.03), f
+        assert f["complete_s"] == pytest.approx(1.168 * f["plan_s"], rel=0.03), f
         assert f["xte_pass_p95"] < 0.12 and f["xte_turn_p95"] < 0.6, f
         assert "Mission Complete" in [e[3][1] for e in r.events if e[2] == "STATUSTEXT"]
     assert modes == [vs.AUTO] * 3
