@@ -200,6 +200,19 @@ def test_fields_too_short_for_the_turns_are_worked_in_rounds(outline, n, cap):
     assert cov.field > 0.65 and cov.overlap <= 0.05
 
 
+def test_a_sawtooth_edge_is_not_refused_for_a_ring_bulging_between_its_check_samples():
+    """An outline the random-field test drew, with a sawtooth on one side: a headland ring checked every
+    0.25 m bulged 0.03 mm past half a working width between two samples, and the field was refused."""
+    poly = Polygon([(733365.015625, 6582000), (733378.9781498587, 6582002.796761196),
+                    (733364.9350575213, 6582005.15589901), (733378.6505044153, 6582011.180217894),
+                    (733342.8884624742, 6582027.110029473), (733125.509716258, 6582162.764239402),
+                    (733022.7913431085, 6582025.260481442), (733365.1567906343, 6581951.938351376)])
+    p = plan(metric_field(poly), make_fleet(6))
+    assert_admissible(p)
+    cov = coverage(p.field.polygon, list(p.robots), p.fleet.vehicle.working_width_m)
+    assert cov.field > 0.9 and cov.overlap <= 0.05, cov
+
+
 @st.composite
 def concave_or_holed(draw):
     """A rotated rectangle with a notch cut from one side (an L or a U) or with an obstacle inside."""
@@ -264,7 +277,8 @@ def test_a_spike_beside_a_notch_keeps_the_outer_round_on_the_boundary():
     x0, y0 = MONTOLDRE_L93
     outline = [(192.2, 56.2), (169.1, 53.5), (177.6, 62.6), (-48.6, 212.4), (-158.8, 142.9), (-176.8, 114.6),
                (-185.1, -17.9), (191.5, -1.0)]
-    p = plan(metric_field(Polygon([(x0 + x, y0 + y) for x, y in outline])), shipped_fleet("paper-n8"))
+    fleet = shipped_fleet("paper-n8").with_plan(corners="curve")  # the rings' fit, without fishtails
+    p = plan(metric_field(Polygon([(x0 + x, y0 + y) for x, y in outline])), fleet)
     assert_admissible(p)
     cov = coverage(p.field.polygon, list(p.robots), p.fleet.vehicle.working_width_m)
     assert cov.field >= 0.95 and cov.overlap <= 0.03, (cov, p.warnings)
@@ -276,7 +290,8 @@ def test_a_hooked_corner_is_cut_off_and_the_long_edge_kept_on_its_line():
     a chord across the corner would tilt the long edge and leave a wedge beside it unworked."""
     x0, y0 = MONTOLDRE_L93
     outline = [(72.6, 0.9), (61.3, 58.5), (30.9, 82.6), (15.7, 73.8), (-57.6, 62.8), (16.3, -68.9), (79.6, -4.6)]
-    p = plan(metric_field(Polygon([(x0 + x, y0 + y) for x, y in outline])), shipped_fleet("paper-n4"))
+    fleet = shipped_fleet("paper-n4").with_plan(corners="curve")  # the rings' fit, without fishtails
+    p = plan(metric_field(Polygon([(x0 + x, y0 + y) for x, y in outline])), fleet)
     assert_admissible(p)
     cov = coverage(p.field.polygon, list(p.robots), p.fleet.vehicle.working_width_m)
     assert cov.field >= 0.98 and cov.overlap <= 0.01, (cov, p.warnings)

@@ -46,6 +46,7 @@ TRANSIT_TRIES = 1  # transits tried per pair of cells at most, when backtracking
 STRIP_REACH = 1.0  # the same for strips along one direction, whose pass grids do not line up
 FISHTAIL_AUTO_SHARE = 0.25  # corners: auto makes a fishtail where it works this many fleet widths squared more
 FISHTAIL_MIN_GAIN_M2 = 0.5  # corners: fishtail makes one wherever it works this much more
+RING_MARGIN_M = 2e-3  # headland rounds keep this far inside: a ring is checked every 0.25 m and bulges between samples
 
 
 @dataclass(frozen=True, eq=False)
@@ -153,7 +154,7 @@ def _round_legs(area: BaseGeometry, headland: Headland, pose, label: str, fleet:
     if not headland.rounds:
         return [], []
     d = fleet.vehicle.working_width_m
-    clear = fleet_clearance(area.buffer(-d / 2 - 1e-3), np.asarray(fleet.offsets_m))
+    clear = fleet_clearance(area.buffer(-d / 2 - RING_MARGIN_M), np.asarray(fleet.offsets_m))
     loops, skipped = round_loops(ring_regions(area, headland.width_m, headland.rounds), clear,
                                  dyn.curvature_1_m, dyn.sharpness_1_m2)
     inner = next((r for r in reversed(loops) if r), None)
