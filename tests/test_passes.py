@@ -122,8 +122,14 @@ def test_samples_are_marked_pass_turn_headland_or_transit(fleet_n4):
     assert set(kinds[:mainland]) == {"pass", "turn"} and set(kinds[mainland:]) == {"headland", "transit"}
     runs = np.flatnonzero(np.diff(p.virtual.segment[:mainland].astype(int)) != 0)
     assert len(runs) == 2 * (sum(1 for leg in p.legs if leg.kind == "pass") - 1)
-    rounds = np.flatnonzero(np.diff((kinds[mainland:] == "headland").astype(int)) == 1)
-    assert len(rounds) == p.headland.rounds
+    # a fishtail's reverses and idle turn are transit too: a round starts after a transit without reverses
+    tail, back = kinds[mainland:], p.virtual.backwards[mainland:]
+    edges = np.flatnonzero(tail[1:] != tail[:-1]) + 1
+    runs = np.split(np.arange(len(tail)), edges)
+    starts = [k for k in range(1, len(runs)) if tail[runs[k][0]] == "headland" and not back[runs[k - 1]].any()]
+    fishtails = [r for r in runs if tail[r[0]] == "transit" and back[r].any()]
+    assert len(starts) == p.headland.rounds
+    assert len(fishtails) > 0 and all(tail[r[-1] + 1] == "headland" for r in fishtails if r[-1] + 1 < len(tail))
 
 
 def test_a_field_its_obstacles_fill_is_refused_saying_where():
