@@ -17,10 +17,12 @@ from scipy.sparse.csgraph import connected_components
 from shapely.geometry import MultiPolygon, Polygon
 from shapely.geometry.base import BaseGeometry
 
+from missionkit.planner.decomposition.steps import step_cuts
 from missionkit.planner.direction import Direction
 from missionkit.planner.scanlines import ring_edges, rotate, unrotate
 
 _EPS_REL = 1e-9
+STEP_SHARE = 2.0  # a boundary stretch along the passes this many pass spacings long is a step to cut at
 
 Search = Callable[[Polygon], Direction]
 
@@ -450,3 +452,12 @@ def decompose(
     if len(cells) == 1 and not field_polygon.interiors:
         return ((field_polygon, d),)
     return merge_cells(cells, spacing_m, search)
+
+
+def cut_at_steps(cells: tuple[tuple[Polygon, Direction], ...],
+                 spacing_m: float) -> tuple[tuple[Polygon, Direction], ...]:
+    """Each cell cut along its passes at its steps (stretches of its boundary along the passes longer
+    than STEP_SHARE pass spacings: the field's, or where a neighbouring cell ends), the pieces keeping
+    the cell's direction."""
+    return tuple((c, d) for cell, d in cells
+                 for c in step_cuts(cell, d.rotation_deg, d.origin, STEP_SHARE * spacing_m, spacing_m))
