@@ -177,27 +177,35 @@ def test_random_fields_and_fleets_are_planned_whole_and_admissible(poly, n, cap)
 
 
 # Outlines the random-field test drew whose passes are too short for the turns at their ends: once
-# refused, now worked in headland rounds, with a warning that says so.
+# refused, then worked in headland rounds, with a warning that says so. The second steps along its
+# passes: cut there, both of its cells have passes (88 % worked, against 82 % in rounds).
 _TOO_SHORT_FOR_TURNS = [
     ([(733085.0551281554, 6581866.518351802), (733227.2400564144, 6581822.074927765),
-      (733297.9427800411, 6581859.139207661), (733376.1524168696, 6582000.0)], 4, 12.0),
+      (733297.9427800411, 6581859.139207661), (733376.1524168696, 6582000.0)], 4, 12.0, "rounds"),
     ([(733399.584544894, 6582000.0), (733399.5865407595, 6582000.0), (733349.5028321662, 6582007.4813771285),
       (733345.7162223306, 6582079.60513507), (733207.9789624832, 6582171.040298544),
       (733123.26189061, 6582147.691846254), (733111.8408013781, 6582144.604148844),
-      (733379.7450797957, 6581957.210926634)], 8, None),
+      (733379.7450797957, 6581957.210926634)], 8, None, "steps"),
 ]
 
 
-@pytest.mark.parametrize("outline, n, cap", _TOO_SHORT_FOR_TURNS)
-def test_fields_too_short_for_the_turns_are_worked_in_rounds(outline, n, cap):
+@pytest.mark.parametrize("outline, n, cap, how", _TOO_SHORT_FOR_TURNS)
+def test_fields_too_short_for_the_turns_are_worked(outline, n, cap, how):
     poly = Polygon(outline)
     assert poly.is_valid and poly.area > 8000 and lonlat_of(poly).is_valid
     p = plan(metric_field(poly), make_fleet(n, cap=cap))
     assert_admissible(p)
-    assert any("too short for the turns" in w and "headland rounds instead" in w for w in p.warnings)
-    assert p.layout is None and p.headland_rounds > 1
     cov = coverage(p.field.polygon, list(p.robots), p.fleet.vehicle.working_width_m)
-    assert cov.field > 0.65 and cov.overlap <= 0.05
+    assert cov.overlap <= 0.05
+    if how == "rounds":
+        assert any("too short for the turns" in w and "headland rounds instead" in w for w in p.warnings)
+        assert p.layout is None and p.headland_rounds > 1
+        assert cov.field > 0.65
+    else:
+        assert any("too short for the turns" in w for w in p.warnings), "the one-cell way's refusal is named"
+        assert any("where its boundary steps" in w for w in p.warnings)
+        assert len(p.cells) == 2 and all(c.layout is not None for c in p.cells)
+        assert cov.field > 0.85
 
 
 def test_a_sawtooth_edge_is_not_refused_for_a_ring_bulging_between_its_check_samples():
@@ -242,7 +250,7 @@ def test_concave_and_holed_fields_are_planned_whole_and_admissible(shape, n):
         assert not any(shapely.contains_xy(grown, r.x, r.y).any() for r in p.robots)
     cov = coverage(p.field.polygon, list(p.robots), p.fleet.vehicle.working_width_m)
     assert cov.overlap <= 0.05, (cov, p.warnings)
-    assert cov.field >= 0.88, (cov, p.warnings)
+    assert cov.field >= 0.95, (cov, p.warnings)
 
 
 @pytest.mark.parametrize("n", [3, 4, 8])
@@ -252,6 +260,24 @@ def test_an_l_shaped_field_is_worked_whole(n):
     poly = shapely.affinity.translate(box(0, 0, 200, 160).difference(box(100, 80, 201, 161)), *MONTOLDRE_L93)
     p = plan(metric_field(poly), make_fleet(n))
     assert_admissible(p)
+    cov = coverage(p.field.polygon, list(p.robots), p.fleet.vehicle.working_width_m)
+    assert cov.field >= 0.98 and cov.overlap <= 0.05, (cov, p.warnings)
+
+
+@pytest.mark.parametrize("n", [3, 4, 8])
+def test_a_u_shaped_field_with_arms_along_the_passes_is_worked_whole(n):
+    """200 m × 240 m with a 60 m × 140 m slot between its arms: the passes run along the arms, and the
+    field is cut along them at the slot's sides where one cell falls short, so that no U-turn between
+    a pass beside the slot and one ending at its bottom cuts the longer pass short (8 robots: 88.7 %
+    worked as one cell; 3 and 4 robots reach 98 % as one cell)."""
+    x0, y0 = MONTOLDRE_L93
+    poly = box(x0, y0, x0 + 200, y0 + 240).difference(box(x0 + 70, y0 + 100, x0 + 130, y0 + 241))
+    p = plan(metric_field(poly), make_fleet(n))
+    assert_admissible(p)
+    assert round(p.direction.grid_azimuth_deg) % 180 == 0
+    if n == 8:
+        assert len(p.cells) == 3, "its arms and the base between them"
+        assert any("where its boundary steps" in w for w in p.warnings), p.warnings
     cov = coverage(p.field.polygon, list(p.robots), p.fleet.vehicle.working_width_m)
     assert cov.field >= 0.98 and cov.overlap <= 0.05, (cov, p.warnings)
 

@@ -24,7 +24,7 @@ from missionkit.planner.formation import RobotCheck, TurnDynamics, check_robot, 
 from missionkit.planner.headland_generator import Headland, headland_for, ring_regions
 from missionkit.planner.headland_generator.paths import round_loops
 from missionkit.planner.coverage import coverage
-from missionkit.planner.decomposition import decompose, monotone_cells
+from missionkit.planner.decomposition import cut_at_steps, decompose, monotone_cells
 from missionkit.planner.path_planning.ring import ring_path
 from missionkit.planner.route_planning.transit import order_cells, transit
 from missionkit.planner.headland import direction_area, headland_estimate
@@ -314,45 +314,53 @@ class _Route:
     twice: float = 0.0
 
 
-def _routes(split, one, field: Field, fleet: Fleet, dyn: TurnDynamics, cruise: float, requested: float | None,
-            first: float, safety: float, whole: Direction) -> Iterator[_Route]:
-    """The ways to work the field, best first, planned as they are asked for: one cell; or cells
-    sharing the field's headland (as decomposed and merged, or the unmerged strips along the whole
-    field's direction), cells with their own headland rounds, and the whole field as one cell with
-    its passes clipped at obstacles and discontinuities."""
+def _ways(split, stepped) -> list[tuple[str, tuple]]:
+    """The ways to try, best first: (how, cells). A field one direction crosses is first worked as
+    one cell, then cut at its steps; cells share the field's headland before they get their own."""
     if len(split) == 1:
-        cells = [_plan_cell(split[0][0], split[0][1], field.name, fleet, dyn, cruise, requested, first, safety)]
-        yield _Route(*_cell_route(cells, field.polygon, fleet, dyn, field.name), ())
-        return
+        return [("one", split)] + ([("shared", stepped), ("own", stepped)] if len(stepped) > 1 else [])
+    cut = len(stepped) != len(split)
+    return ([("shared", split)] + ([("shared", stepped)] if cut else []) + [("strips", ()), ("own", split)]
+            + ([("own", stepped)] if cut else []) + [("whole", ())])
+
+
+def _routes(split, stepped, field: Field, fleet: Fleet, dyn: TurnDynamics, cruise: float,
+            requested: float | None, first: float, safety: float, whole: Direction) -> Iterator[_Route]:
+    """The ways to work the field (`_ways`), planned as they are asked for: cells sharing the field's
+    headland (decomposed and merged, those cut at steps, or the unmerged strips along the whole
+    field's direction), cells with their own headland rounds, and the whole field as one cell with
+    its passes clipped at obstacles and discontinuities. Each route's notes say how it differs from
+    the first way tried and why that one was not taken."""
+    ways = _ways(split, stepped)
     out, why = [], []
-    for way in ("shared", "strips", "own", "one"):
+    for k, (how, parts) in enumerate(ways):
         try:
-            if way == "shared":
-                out.append(_Route(*_shared_headland(split, field, fleet, dyn, cruise, requested, first, safety), ()))
-                yield out[-1]
-                continue
-            if way == "strips":
-                strips = tuple((c, whole) for c in monotone_cells(field.polygon, whole.rotation_deg, whole.origin,
-                                                                   fleet.n * fleet.vehicle.working_width_m))
-                if len(strips) > 1:
-                    out.append(_Route(*_shared_headland(strips, field, fleet, dyn, cruise, requested, first, safety,
-                                                        STRIP_REACH),
-                                      tuple(why) + (f"{field.name}: worked in {len(strips)} cells along "
-                                                    f"{whole.grid_azimuth_deg:.0f}° (grid) instead",)))
-                    yield out[-1]
-                continue
-            parts = split if way == "own" else one
-            cells = [_plan_cell(c, direction, field.name if len(parts) == 1 else f"{field.name} cell {k + 1}",
-                                fleet, dyn, cruise, requested, first, safety) for k, (c, direction) in enumerate(parts)]
-            note = ("each cell with its own headland rounds" if way == "own" else
-                    f"as one cell along {whole.grid_azimuth_deg:.0f}° (grid), passes clipped at obstacles and "
-                    "discontinuities")
-            out.append(_Route(*_cell_route(cells, field.polygon, fleet, dyn, field.name),
-                              tuple(why) + (f"{field.name}: worked {note} instead",)))
+            if how == "strips":
+                parts = tuple((c, whole) for c in monotone_cells(field.polygon, whole.rotation_deg, whole.origin,
+                                                                  fleet.n * fleet.vehicle.working_width_m))
+                if len(parts) < 2:
+                    continue
+            if how in ("shared", "strips"):
+                reach = STRIP_REACH if how == "strips" else SHARED_REACH
+                planned = _shared_headland(parts, field, fleet, dyn, cruise, requested, first, safety, reach)
+            else:
+                parts = ((field.polygon, whole),) if how == "whole" else parts
+                cells = [_plan_cell(c, d, field.name if len(parts) == 1 else f"{field.name} cell {i + 1}",
+                                    fleet, dyn, cruise, requested, first, safety) for i, (c, d) in enumerate(parts)]
+                planned = _cell_route(cells, field.polygon, fleet, dyn, field.name)
+            cut = " cut where its boundary steps along the passes" if parts is stepped and split is not stepped \
+                else ""
+            note = {"shared": f"in {len(parts)} cells{cut} sharing the field's headland",
+                    "strips": f"in {len(parts)} cells along {whole.grid_azimuth_deg:.0f}° (grid)",
+                    "own": f"in {len(parts)} cells{cut}, each with its own headland rounds",
+                    "whole": f"as one cell along {whole.grid_azimuth_deg:.0f}° (grid), passes clipped at obstacles "
+                             "and discontinuities",
+                    "one": "as one cell"}[how]
+            out.append(_Route(*planned, tuple(why) + ((f"{field.name}: worked {note} instead",) if k else ())))
             yield out[-1]
         except InputError as e:
             why.append(f"{e}")
-            if way == "one" and not out:
+            if k == len(ways) - 1 and not out:
                 raise
 
 
@@ -419,12 +427,12 @@ def plan(field: Field, fleet: Fleet, headland_m: float | None = None) -> FleetPl
     if field.polygon.buffer(-d / 2).is_empty:
         raise InputError(_no_room(field, d))
     split = decompose(field.polygon, spacing, lambda p: whole if p.equals(field.polygon) else search(p), spacing)
+    stepped = cut_at_steps(split, spacing)
     inner = field.polygon.buffer(-d / 2 + 1e-6)
-    one = ((field.polygon, whole),)
     safety = 0.02
     for _ in range(4):
-        tried = _routes(split, one, field, fleet, dyn, cruise, requested, first, safety, whole)
-        chosen = _best(tried, field, fleet, dyn, cruise, inner, len(split) > 1)
+        tried = _routes(split, stepped, field, fleet, dyn, cruise, requested, first, safety, whole)
+        chosen = _best(tried, field, fleet, dyn, cruise, inner, len(stepped) > 1)
         if chosen.worst == 0 or requested is not None:
             break
         safety += chosen.worst + 0.01
@@ -436,7 +444,10 @@ def plan(field: Field, fleet: Fleet, headland_m: float | None = None) -> FleetPl
     cells, legs, transits_m, virtual, robots = chosen.cells, chosen.legs, chosen.transits_m, chosen.virtual, chosen.robots
     fallback = list(chosen.notes)
     warnings = fallback + [n for c in cells for n in c.notes]
-    if len(cells) > 1:
+    if len(cells) > 1 and len(split) == 1:
+        warnings.append(f"{field.name}: worked in {len(cells)} cells, cut along the passes where its boundary "
+                        "steps, so that neighbouring passes end level")
+    elif len(cells) > 1:
         one_way = len({round(c.direction.rotation_deg, 6) for c in cells}) == 1
         how = "along one direction, passes split at obstacles and discontinuities" if one_way \
             else "each with its own driving direction"
