@@ -1,6 +1,7 @@
 """Benchmark: median wall time of missionkit.plan() (the whole field: cells, passes, U-turns,
 headland rounds, transits) on F1-F6 with the paper's fleets, on synthetic rectangles of 1, 10 and
-100 ha and on an L-shaped field and one with an obstacle, with the coverage of the field, the
+100 ha and on an L-shaped field, a U-shaped one (arms along the passes, for 8 robots) and one with
+an obstacle, with the coverage of the field, the
 double-worked area and the number of trajectory samples.
 
 Run: python bench/plan.py [--runs N]
@@ -65,6 +66,8 @@ def main() -> None:
     shaped = [shaped_field("L-shape", box(0, 0, 200, 160).difference(box(100, 80, 200, 160))),
               shaped_field("obstacle", box(0, 0, 100, 300).difference(Point(50, 150).buffer(10)))]
     cases += [(f, missionkit.load_fleet("paper-n4")) for f in shaped]
+    cases += [(shaped_field("U-shape", box(0, 0, 200, 240).difference(box(70, 100, 130, 240))),
+               missionkit.load_fleet("paper-n8"))]
     print(f"{'field':<12} {'n':>2} {'area ha':>8} {'cells':>5} {'passes':>6} {'rounds':>6} {'samples':>8} "
           f"{'covered':>8} {'overlap':>8} {'median ms':>10} {'min ms':>8}")
     for field, fleet in cases:
