@@ -409,3 +409,19 @@ def test_no_fishtail_where_the_corner_gains_less_than_asked_or_is_gentler_than_3
     for degrees, expected in ((20.0, 0), (40.0, 1)):
         bend = (Piece(0.0, 0.0, 20.0), *cc_turn(math.radians(degrees), 0.25, 0.1), Piece(0.0, 0.0, 20.0))
         assert with_fishtails((0.0, 0.0, 0.0), bend, room, 1.0, 0.0, 1.0)[1] == expected
+
+
+def test_a_straight_longer_than_the_region_is_measured_at_its_ends():
+    """A ring fit once proposed a straight 1e8 m long across a 168 m field; sampling it every few
+    centimetres asked for 8 GiB. It cannot lie inside: only its ends are measured."""
+    from missionkit.planner.clearance import fleet_clearance
+    from missionkit.planner.headland_generator.paths import within_reach
+
+    region = box(0.0, 0.0, 168.0, 120.0)
+    clear = fleet_clearance(region.buffer(-0.5), np.array([-1.0, 0.0, 1.0]))
+    a, b = np.array([[10.0, 10.0]]), np.array([[1e8, 10.0]])
+    for check in (clear, within_reach(region, 20.0, clear)):
+        worst = check.segments(a, b)
+        assert worst[0] == pytest.approx(1e8 - 167.5, rel=1e-6)
+    inside = check.segments(np.array([[10.0, 10.0]]), np.array([[150.0, 10.0]]))
+    assert inside[0] == 0.0

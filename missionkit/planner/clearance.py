@@ -2,6 +2,8 @@
 offset, lies outside the region it must stay in, for samples and for whole straights."""
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import shapely
 from shapely.geometry.base import BaseGeometry
@@ -30,6 +32,8 @@ def fleet_clearance(inner: BaseGeometry, offsets: np.ndarray):
         return sampled_where(violation, a, b, ~_all_cover(inner, a, b, offsets))
 
     violation.segments = segments
+    x0, y0, x1, y1 = inner.bounds if not inner.is_empty else (0.0, 0.0, 0.0, 0.0)
+    violation.extent = math.hypot(x1 - x0, y1 - y0)
     return violation
 
 
@@ -44,9 +48,15 @@ def _all_cover(region: BaseGeometry, a: np.ndarray, b: np.ndarray, offsets: np.n
 
 def sampled_where(violation, a: np.ndarray, b: np.ndarray, todo: np.ndarray) -> np.ndarray:
     """`violation` over the straights a -> b picked by `todo`, sampled FIT_DS_M apart and, where
-    that finds nothing, FINE_DS_M apart (a straight can clip a reflex point between samples); 0 elsewhere."""
+    that finds nothing, FINE_DS_M apart (a straight can clip a reflex point between samples); 0 elsewhere.
+    A straight longer than the region is across (`extent`) leaves it: only its ends are measured."""
     out = np.zeros(len(a))
+    extent = getattr(violation, "extent", math.inf)
     for k in np.nonzero(todo)[0]:
+        length = math.hypot(*(b[k] - a[k]))
+        if length > extent:
+            out[k] = violation(*segment_points(a[k:k + 1], b[k:k + 1], length)).max()
+            continue
         out[k] = violation(*segment_points(a[k:k + 1], b[k:k + 1], FIT_DS_M)).max()
         if out[k] <= 1e-6:
             out[k] = violation(*segment_points(a[k:k + 1], b[k:k + 1], FINE_DS_M)).max()

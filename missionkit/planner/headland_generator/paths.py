@@ -1,6 +1,8 @@
 """Each headland round's rings as closed continuous-curvature loops for the fleet centre."""
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import shapely
 from shapely.geometry.base import BaseGeometry
@@ -50,6 +52,7 @@ def within_reach(region: BaseGeometry, reach: float, clearance):
             return np.maximum(segments(a, b), sampled_where(violation, a, b, hit))
 
         violation.segments = deep_segments
+    violation.extent = getattr(clearance, "extent", math.inf)
     return violation
 
 
