@@ -22,6 +22,14 @@ pytest_plugins = ["sitl.fixture"]
 settings.register_profile("ci", derandomize=True, database=None, print_blob=True)
 settings.register_profile("explore", derandomize=False)
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
+if os.environ.get("HYPOTHESIS_PROFILE", "ci") == "ci":
+    # Hypothesis also draws literals found in the project's imported modules; which modules a run has
+    # imported by then (and any literal anyone edits) would change the derandomized examples. Keep
+    # them a function of the test alone.
+    from hypothesis.internal.conjecture import providers as _providers
+
+    _NO_CONSTANTS = _providers.Constants()
+    _providers._get_local_constants = lambda: _NO_CONSTANTS
 
 MONTOLDRE_L93 = (733200.0, 6582000.0)
 

@@ -148,6 +148,12 @@ def test_other_maneuvers_are_refused_not_ignored():
         plan(load_field("F1"), shipped_fleet("paper-n4").with_plan(maneuver="independent"))
 
 
+# What the random-field tests require of every drawn field: small fields for wide fleets lose their
+# acute tips and the slivers between rings and passes (README: how much it works).
+NEAR_CONVEX_MIN_COVER = 0.92
+CONCAVE_MIN_COVER = 0.95
+
+
 @st.composite
 def near_convex(draw):
     k = draw(st.integers(4, 10))
@@ -173,7 +179,7 @@ def test_random_fields_and_fleets_are_planned_whole_and_admissible(poly, n, cap)
     assert_admissible(p)
     cov = coverage(p.field.polygon, list(p.robots), p.fleet.vehicle.working_width_m)
     assert cov.overlap <= 0.05, (cov, p.warnings)
-    assert cov.field >= 0.92, (cov, p.warnings)
+    assert cov.field >= NEAR_CONVEX_MIN_COVER, (cov, p.warnings)
 
 
 # Outlines the random-field test drew whose passes are too short for the turns at their ends: once
@@ -250,7 +256,7 @@ def test_concave_and_holed_fields_are_planned_whole_and_admissible(shape, n):
         assert not any(shapely.contains_xy(grown, r.x, r.y).any() for r in p.robots)
     cov = coverage(p.field.polygon, list(p.robots), p.fleet.vehicle.working_width_m)
     assert cov.overlap <= 0.05, (cov, p.warnings)
-    assert cov.field >= 0.95, (cov, p.warnings)
+    assert cov.field >= CONCAVE_MIN_COVER, (cov, p.warnings)
 
 
 @pytest.mark.parametrize("n", [3, 4, 8])
