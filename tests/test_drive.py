@@ -372,12 +372,9 @@ def test_drive_fails_before_moving_when_a_robot_does_not_answer():
     assert armed == [False, False]
 
 
-def test_guided_drive_through_fishtails_backs_up_at_every_cusp_and_keeps_the_formation():
-    """A 25 m square for paper-n3: headland rounds with a fishtail at every corner (28 cusps per robot).
-    GUIDED drives it to the end within the default limits, every robot passing within 0.3 m of each of
-    its cusps (the tips it must back out of)."""
-    p = plan(metric_field(rectangle(25.0, 25.0, 30.0)), local_fleet())
-    assert all(len(r.cusps) >= 8 for r in p.robots)
+def guided_in_formation(p):
+    """Drive the plan in GUIDED to the end; every robot completes, within 0.5 m of its planned place
+    on the fleet clock, never closer than 0.7 m to another, in less than 1.4 times the plan's time."""
     with autopilots_for(p) as (p, vehicles):
         out = drive(p, DriveOptions(command="guided", steer=STEER))
     assert out.result == "completed", out.reason
@@ -386,7 +383,26 @@ def test_guided_drive_through_fishtails_backs_up_at_every_cusp_and_keeps_the_for
     assert s["formation_error_m"]["max"] < 0.5, s
     assert s["min_separation_m"] > 1.0 - 0.3, s
     assert s["duration_s"] < 1.4 * s["planned_duration_s"], s
+    return out
+
+
+def test_guided_drive_through_fishtails_backs_up_at_every_cusp_and_keeps_the_formation():
+    """A 25 m square for paper-n3: headland rounds with a fishtail at every corner (28 cusps per robot).
+    GUIDED drives it to the end within the default limits, every robot passing within 0.3 m of each of
+    its cusps (the tips it must back out of)."""
+    p = plan(metric_field(rectangle(25.0, 25.0, 30.0)), local_fleet())
+    assert all(len(r.cusps) >= 8 for r in p.robots)
+    out = guided_in_formation(p)
     x, y = out.log.column("x_m"), out.log.column("y_m")
     for i, r in enumerate(p.robots):
         gap = np.hypot(x[:, i][:, None] - r.x[r.cusps][None, :], y[:, i][:, None] - r.y[r.cusps][None, :]).min(axis=0)
         assert gap.max() < 0.3, (r.name, gap.max())
+
+
+def test_guided_drive_of_turns_realigned_during_them_keeps_every_robot_on_its_own_turn():
+    """A 60 m x 30 m field for paper-n3 realigned during its U-turns: in every turn the robots drive one
+    behind another, each its own tight turn, and come out side by side, swapped; GUIDED keeps each on
+    its own trajectory and clock, and the robots never come closer than their planned 1 m."""
+    p = plan(metric_field(rectangle(60.0, 30.0, 30.0)), local_fleet().with_plan(maneuver="realign-during"))
+    assert len(p.layout.turns) >= 2
+    guided_in_formation(p)

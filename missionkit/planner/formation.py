@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 import shapely
 
-from missionkit.constraints import VirtualRobot, clothoid_sharpness
+from missionkit.constraints import VirtualRobot, clothoid_sharpness, virtual_robot_for
 from missionkit.fleet import Fleet
 from missionkit.planner.trajectory import SEGMENT_KINDS, Trajectory
 
@@ -64,14 +64,61 @@ def turn_dynamics(vr: VirtualRobot, fleet: Fleet) -> TurnDynamics:
     )
 
 
-def offset_trajectory(virtual: Trajectory, name: str, offset_m: float) -> Trajectory:
-    """The parallel curve at `offset_m` (left positive): curvature c/(1 − o·c), speed v·(1 − o·c),
-    the virtual robot's time stamps, so the fleet stays on one rotation centre."""
-    factor = 1 - offset_m * virtual.curvature
+def own_turn_dynamics(fleet: Fleet, speed_m_s: float) -> TurnDynamics:
+    """How one robot turns on its own path, driven at `speed_m_s` or slower: its own curvature limit
+    (eq. 2 at the vehicle's steering angle, not the virtual robot's), the lateral acceleration limit,
+    and eq. 20's sharpness lowered to its own steering-rate and acceleration limits (no offset)."""
+    veh = fleet.vehicle
+    one = virtual_robot_for(veh, 1, None, veh.max_speed_m_s)
+    kappa = one.curvature_max_1_m
+    L = veh.wheelbase_m
+    omega = math.radians(veh.max_steer_rate_deg_s)
+    v_lat = None
+    if veh.max_lateral_accel_m_s2 is not None:
+        v_lat = math.sqrt(veh.max_lateral_accel_m_s2 / kappa)
+    v = min(speed_m_s, veh.max_speed_m_s, v_lat if v_lat is not None else math.inf)
+    c = np.linspace(-kappa, kappa, 401)
+    g_steer = float(np.min(omega * (1 + (L * c) ** 2) / (L * v)))
+    g_eq20 = clothoid_sharpness(L, omega, v)
+    return TurnDynamics(
+        curvature_1_m=kappa,
+        turn_speed_m_s=v,
+        sharpness_1_m2=min(g_eq20, g_steer),
+        sharpness_paper_1_m2=one.sharpness_1_m2,
+        sharpness_eq20_at_turn_speed_1_m2=g_eq20,
+        sharpness_steer_rate_limit_1_m2=g_steer,
+        sharpness_accel_limit_1_m2=math.inf,
+        speed_limit_outer_robot_m_s=veh.max_speed_m_s,
+        speed_limit_lateral_accel_m_s=v_lat,
+    )
+
+
+def realigned_trajectory(virtual: Trajectory, name: str, offset_m: float) -> Trajectory:
+    """The robot at `offset_m` when the fleet realigns during its U-turns (Fig. 6a): on every turn it
+    drives the virtual robot's own turn shifted by where it was at the turn's start (a translation,
+    not a parallel curve), so every robot drives the same turn at the same speed and the line, one
+    behind another in the headland, re-forms on the next pass with the robots' sides swapped."""
+    turn = virtual.segment == SEGMENT_KINDS.index("turn")
+    run_start = np.flatnonzero(turn & ~np.concatenate([[False], turn[:-1]]))
+    runs_begun = np.cumsum(turn & ~np.concatenate([[False], turn[:-1]]))
+    ended = np.concatenate([[0], np.cumsum(turn[:-1] & ~turn[1:])])
+    sign = np.where(ended % 2, -1.0, 1.0)
+    ref = virtual.heading.copy()
+    inside = turn & (runs_begun > ended)
+    ref[inside] = virtual.heading[run_start[runs_begun[inside] - 1]]
+    sign[inside] = np.where((runs_begun[inside] - 1) % 2, -1.0, 1.0)
+    factor = np.where(inside, 1.0, 1 - sign * offset_m * virtual.curvature)
+    return _moved(virtual, name, sign * offset_m, ref, factor)
+
+
+def _moved(virtual: Trajectory, name: str, offset_m: np.ndarray | float, towards: np.ndarray,
+           factor: np.ndarray) -> Trajectory:
+    """The virtual trajectory moved `offset_m` to the left of heading `towards`, curvature divided
+    and speed multiplied by `factor`, on the virtual robot's time stamps."""
     return Trajectory(
         name=name,
-        x=virtual.x - offset_m * np.sin(virtual.heading),
-        y=virtual.y + offset_m * np.cos(virtual.heading),
+        x=virtual.x - offset_m * np.sin(towards),
+        y=virtual.y + offset_m * np.cos(towards),
         heading=virtual.heading,
         curvature=virtual.curvature / factor,
         speed=virtual.speed * factor,
@@ -79,6 +126,12 @@ def offset_trajectory(virtual: Trajectory, name: str, offset_m: float) -> Trajec
         segment=virtual.segment,
         reverse=virtual.reverse,
     )
+
+
+def offset_trajectory(virtual: Trajectory, name: str, offset_m: float) -> Trajectory:
+    """The parallel curve at `offset_m` (left positive): curvature c/(1 − o·c), speed v·(1 − o·c),
+    the virtual robot's time stamps, so the fleet stays on one rotation centre."""
+    return _moved(virtual, name, offset_m, virtual.heading, 1 - offset_m * virtual.curvature)
 
 
 @dataclass(frozen=True)

@@ -134,19 +134,24 @@ def turn_samples(turns: tuple[Turn, ...], ds: float) -> dict[str, np.ndarray]:
     return {"x": smp["x"], "y": smp["y"], "heading": smp["heading"], "turn": owner_arr[smp["piece"]]}
 
 
-def _robot_points(turns: tuple[Turn, ...], offsets: np.ndarray, ds: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Where the robots at `offsets` are on every sample of the turns, and which turn each is on."""
+def _robot_points(turns: tuple[Turn, ...], offsets: np.ndarray, ds: float,
+                  rigid: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Where the robots at `offsets` are on every sample of the turns, and which turn each is on: on
+    the parallel curves (formation), or `rigid`ly shifted as they were at the turn's start (each
+    robot drives the turn itself: realigned during it)."""
     smp = turn_samples(turns, ds)
-    nx, ny = -np.sin(smp["heading"]), np.cos(smp["heading"])
+    h = np.array([t.start[2] for t in turns])[smp["turn"]] if rigid and len(smp["turn"]) else smp["heading"]
+    nx, ny = -np.sin(h), np.cos(h)
     px = (smp["x"][None, :] + offsets[:, None] * nx[None, :]).ravel()
     py = (smp["y"][None, :] + offsets[:, None] * ny[None, :]).ravel()
     return px, py, np.tile(smp["turn"], len(offsets))
 
 
-def turn_slacks(inner: BaseGeometry, turns: tuple[Turn, ...], offsets: np.ndarray, ds: float = CHECK_DS_M) -> np.ndarray:
+def turn_slacks(inner: BaseGeometry, turns: tuple[Turn, ...], offsets: np.ndarray, ds: float = CHECK_DS_M,
+                rigid: bool = False) -> np.ndarray:
     """Per turn, the smallest signed distance of the robots at `offsets` to the boundary of `inner`
     (negative outside). Turns with no pieces get +inf."""
-    px, py, owner = _robot_points(turns, offsets, ds)
+    px, py, owner = _robot_points(turns, offsets, ds, rigid)
     slack = np.full(len(turns), np.inf)
     if len(px) == 0:
         return slack
@@ -156,10 +161,11 @@ def turn_slacks(inner: BaseGeometry, turns: tuple[Turn, ...], offsets: np.ndarra
     return slack
 
 
-def turns_outside(inner: BaseGeometry, turns: tuple[Turn, ...], offsets: np.ndarray, ds: float = CHECK_DS_M) -> np.ndarray:
+def turns_outside(inner: BaseGeometry, turns: tuple[Turn, ...], offsets: np.ndarray, ds: float = CHECK_DS_M,
+                  rigid: bool = False) -> np.ndarray:
     """Per turn, whether a robot at `offsets` leaves `inner` on some sample: turn_slacks(...) < 0,
     without measuring the distances (the fit's final check needs only the sign)."""
-    px, py, owner = _robot_points(turns, offsets, ds)
+    px, py, owner = _robot_points(turns, offsets, ds, rigid)
     out = np.zeros(len(turns), bool)
     if len(px):
         out[owner[~shapely.contains_xy(inner, px, py)]] = True
@@ -220,7 +226,8 @@ def _shorter(passes: Passes, order: np.ndarray, j: int) -> int:
 
 
 def fit_depths(inner: BaseGeometry, passes: Passes, order: np.ndarray, start: float, dyn: TurnDynamics,
-               mode: str, offsets: np.ndarray, tolerance: float = 0.01) -> tuple[np.ndarray, tuple[Turn, ...]]:
+               mode: str, offsets: np.ndarray, tolerance: float = 0.01,
+               rigid: bool = False) -> tuple[np.ndarray, tuple[Turn, ...]]:
     """For every turn the shallowest headland (to `tolerance`) that keeps the robots inside `inner`.
 
     Each turn is solved on its own (its depth trims only the two pass ends it joins): secant steps
@@ -247,7 +254,7 @@ def fit_depths(inner: BaseGeometry, passes: Passes, order: np.ndarray, start: fl
                 break
             for j in active:
                 turns[j] = _turn(ends, order, d, j, dyn, mode)
-            slack = turn_slacks(inner, tuple(turns[j] for j in active), probe, ds)
+            slack = turn_slacks(inner, tuple(turns[j] for j in active), probe, ds, rigid)
             dj = d[active]
             ok = slack >= -1e-9
             moved = np.abs(dj - last_d[active]) > 1e-6
@@ -271,7 +278,8 @@ def fit_depths(inner: BaseGeometry, passes: Passes, order: np.ndarray, start: fl
             drop = tuple({_shorter(passes, order, int(j)) for j in np.flatnonzero(~np.isfinite(good))})
             raise TurnInfeasible("no headland depth keeps this turn inside the field", drop)
         d = good.copy()
-        active = np.flatnonzero(turns_outside(inner, tuple(_turn(ends, order, d, j, dyn, mode) for j in range(n)), offsets))
+        active = np.flatnonzero(turns_outside(inner, tuple(_turn(ends, order, d, j, dyn, mode) for j in range(n)), offsets,
+                                              rigid=rigid))
         good[active] = np.inf
         last[:] = np.nan
     final = tuple(_turn(ends, order, d, j, dyn, mode) for j in range(n))
@@ -303,13 +311,14 @@ def _side_room(margins: tuple[float, float], bulge: tuple[float, float]) -> tupl
 
 def plan_layout(field: BaseGeometry, name: str, direction: Direction, spacing: float, dyn: TurnDynamics,
                 mode: str, cruise: float, offsets: np.ndarray, margin: float, depth: float | None,
-                start: float, safety: float = 0.02, room: BaseGeometry | None = None) -> Layout:
+                start: float, safety: float = 0.02, room: BaseGeometry | None = None, rigid: bool = False) -> Layout:
     """Passes whose swaths lie in the field, the visiting order of shortest turn time, and the turn
     depths: `depth` for every turn, or (None) per turn the shallowest that keeps the robots
     `margin` inside `room` (the field itself unless the field is one cell of a larger one, whose
     neighbours the turns may cross). Room is kept at the sides for turns that bulge beyond the
     outermost passes. Depths are fitted `safety` metres deeper than needed, as the fit samples the
-    turns coarsely. Raises InputError when nothing fits."""
+    turns coarsely. `rigid`: the robots drive the turns themselves, shifted (realigned during them),
+    not on parallel curves. Raises InputError when nothing fits."""
     room = field if room is None else room
     inner = room.buffer(-margin - 0.005)
     fit_inner = room.buffer(-margin - safety) if depth is None else inner
@@ -337,7 +346,7 @@ def plan_layout(field: BaseGeometry, name: str, direction: Direction, spacing: f
             if passes.count == 1:
                 depths, turns = np.zeros(0), ()
             elif depth is None:
-                depths, turns = fit_depths(fit_inner, passes, order, guess, dyn, mode, extremes)
+                depths, turns = fit_depths(fit_inner, passes, order, guess, dyn, mode, extremes, rigid=rigid)
             else:
                 depths = np.full(passes.count - 1, depth)
                 turns = turns_for(passes, order, depths, dyn, mode)
@@ -361,7 +370,7 @@ def plan_layout(field: BaseGeometry, name: str, direction: Direction, spacing: f
     layout = built
     turns = layout.turns
     if depth is not None and len(turns):
-        worst = float(turn_slacks(inner, turns, offsets).min())
+        worst = float(turn_slacks(inner, turns, offsets, rigid=rigid).min())
         if worst < -1e-3:
             raise InputError(
                 f"{name}: with a headland of {depth:.2f} m the robots come {-worst:.2f} m closer to the field "

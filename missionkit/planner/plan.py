@@ -20,9 +20,11 @@ from missionkit.errors import InputError
 from missionkit.field import Field
 from missionkit.fleet import Fleet
 from missionkit.planner.direction import Direction, search_direction
-from missionkit.planner.formation import RobotCheck, TurnDynamics, check_robot, label_work, offset_trajectory, turn_dynamics
+from missionkit.planner.formation import (RobotCheck, TurnDynamics, check_robot, label_work, offset_trajectory,
+                                          own_turn_dynamics, realigned_trajectory, turn_dynamics)
 from missionkit.planner.headland_generator import Headland, headland_for, ring_regions
 from missionkit.planner.headland_generator.paths import round_loops
+from missionkit.planner.clothoid import Piece
 from missionkit.planner.coverage import coverage
 from missionkit.planner.decomposition import cut_at_steps, decompose, monotone_cells
 from missionkit.planner.path_planning.ring import ring_path
@@ -141,6 +143,17 @@ def true_azimuth(field: Field, direction: Direction) -> float:
     return float(az % 180.0)
 
 
+PLANNED_MANEUVERS = ("formation", "realign-during")
+
+
+def uturn_dynamics(fleet: Fleet, dyn: TurnDynamics) -> tuple[TurnDynamics, bool]:
+    """How the fleet takes its U-turns, and whether each robot drives the turn itself (realigned
+    during it, Fig. 6a: its own limits, shifted, not on a parallel curve) or the fleet turns as one."""
+    if fleet.plan.maneuver == "realign-during":
+        return own_turn_dynamics(fleet, dyn.turn_speed_m_s), True
+    return dyn, False
+
+
 def _rounds_to_fill(cell: BaseGeometry, width: float) -> int:
     """Rounds of `width` that reach the middle of a cell (its inscribed circle's centre)."""
     centre = polylabel(cell, tolerance=0.1)
@@ -148,9 +161,12 @@ def _rounds_to_fill(cell: BaseGeometry, width: float) -> int:
 
 
 def _round_legs(area: BaseGeometry, headland: Headland, pose, label: str, fleet: Fleet,
-                dyn: TurnDynamics) -> tuple[list[Leg], list[str]]:
+                dyn: TurnDynamics, back_room: float = 0.0) -> tuple[list[Leg], list[str]]:
     """The headland rounds of `area` driven from `pose` (the end of its passes; None: from the
-    innermost ring), innermost first, with a note when rings are left unworked."""
+    innermost ring), innermost first, with a note when rings are left unworked. Where no transit
+    reaches a ring from the pass end (a shallow headland: the robots turned on their own), the fleet
+    first backs up along the pass it has just worked, by up to `back_room`, to find the room (and a
+    straight to speed up on from rest before the transit's first curve)."""
     if not headland.rounds:
         return [], []
     d = fleet.vehicle.working_width_m
@@ -162,10 +178,19 @@ def _round_legs(area: BaseGeometry, headland: Headland, pose, label: str, fleet:
         return [], []
     legs, missed = headland_legs(pose if pose is not None else inner[0][0], loops, clear,
                                  dyn.curvature_1_m, dyn.sharpness_1_m2)
+    run = ramp_length(min(dyn.turn_speed_m_s, fleet.plan.speed_m_s), 0.0, fleet.vehicle.max_accel_m_s2) + 1e-6
+    for back in (2.0 ** k / dyn.curvature_1_m for k in range(4)):
+        if not missed or pose is None or back + run > back_room:
+            break
+        x, y, h = pose
+        behind = (x - back * math.cos(h), y - back * math.sin(h), h)
+        tried, left = headland_legs(behind, loops, clear, dyn.curvature_1_m, dyn.sharpness_1_m2)
+        if len(left) < len(missed):
+            reverse = (Piece(0.0, 0.0, back + run, reverse=True), Piece(0.0, 0.0, run))
+            legs, missed = [Leg("transit", tuple(pose), reverse)] + tried, left
     if fleet.plan.corners != "curve":
         width = headland.width_m
         gain = FISHTAIL_MIN_GAIN_M2 if fleet.plan.corners == "fishtail" else FISHTAIL_AUTO_SHARE * width * width
-        run = ramp_length(min(dyn.turn_speed_m_s, fleet.plan.speed_m_s), 0.0, fleet.vehicle.max_accel_m_s2) + 1e-6
         legs = [dataclasses.replace(leg, pieces=with_fishtails(leg.start, leg.pieces, clear, width, gain, run)[0])
                 if leg.kind == "headland" else leg for leg in legs]
     notes = []
@@ -173,6 +198,13 @@ def _round_legs(area: BaseGeometry, headland: Headland, pose, label: str, fleet:
         notes.append(f"{label}: {skipped + len(missed)} headland ring(s) left unworked: too small to drive "
                      "round, or no transit reaches them")
     return legs, notes
+
+
+def _straight_behind(legs: list[Leg]) -> float:
+    """How far the route can back up along its last leg: its length when that is a straight pass."""
+    last = legs[-1] if legs else None
+    straight = last is not None and last.kind == "pass" and all(p.k0 == 0 and p.sigma == 0 for p in last.pieces)
+    return last.length if straight else 0.0
 
 
 def _plan_cell(cell: Polygon, direction: Direction, label: str, fleet: Fleet, dyn: TurnDynamics, cruise: float,
@@ -184,9 +216,10 @@ def _plan_cell(cell: Polygon, direction: Direction, label: str, fleet: Fleet, dy
     offsets = np.asarray(fleet.offsets_m)
     kappa, sigma = dyn.curvature_1_m, dyn.sharpness_1_m2
     notes: list[str] = []
+    udyn, rigid = uturn_dynamics(fleet, dyn)
     try:
-        layout = plan_layout(cell, label, direction, spacing, dyn, fleet.plan.turn, cruise, offsets, d / 2,
-                             requested, first, safety)
+        layout = plan_layout(cell, label, direction, spacing, udyn, fleet.plan.turn, cruise, offsets, d / 2,
+                             requested, first, safety, rigid=rigid)
     except InputError as e:
         if requested is not None:
             raise
@@ -200,7 +233,8 @@ def _plan_cell(cell: Polygon, direction: Direction, label: str, fleet: Fleet, dy
         legs = mainland_legs(layout, work_marks(layout, offsets, headland.mainland))
     else:
         headland = Headland(cell, spacing, _rounds_to_fill(cell, spacing), Polygon())
-    round_legs, round_notes = _round_legs(cell, headland, legs[-1].end if legs else None, label, fleet, dyn)
+    round_legs, round_notes = _round_legs(cell, headland, legs[-1].end if legs else None, label, fleet, dyn,
+                                          _straight_behind(legs))
     legs += round_legs
     notes += round_notes
     if not legs:
@@ -275,8 +309,9 @@ def _shared_headland(split, field: Field, fleet: Fleet, dyn: TurnDynamics, cruis
     spacing = fleet.n * d
     offsets = np.asarray(fleet.offsets_m)
     grown = [c.buffer(spacing * reach, join_style="mitre").intersection(field.polygon) for c, _ in split]
-    layouts = [plan_layout(r, f"{field.name} cell {k + 1}", direction, spacing, dyn, fleet.plan.turn, cruise,
-                           offsets, d / 2, requested, first, safety, room=field.polygon)
+    udyn, rigid = uturn_dynamics(fleet, dyn)
+    layouts = [plan_layout(r, f"{field.name} cell {k + 1}", direction, spacing, udyn, fleet.plan.turn, cruise,
+                           offsets, d / 2, requested, first, safety, room=field.polygon, rigid=rigid)
                for k, (r, (_, direction)) in enumerate(zip(grown, split))]
     if fleet.plan.work_headland:
         ends = np.concatenate([lay.endpoints(float(o)).reshape(-1, 2) for lay in layouts for o in offsets])
@@ -292,7 +327,8 @@ def _shared_headland(split, field: Field, fleet: Fleet, dyn: TurnDynamics, cruis
         cells.append(CellPlan(c, direction, lay, Headland(c, spacing, headland.rounds, headland.mainland.intersection(c)),
                               tuple(legs), ()))
     cells, legs, transits_m = _cell_route(cells, field.polygon, fleet, dyn, field.name)
-    round_legs, notes = _round_legs(field.polygon, headland, legs[-1].end, field.name, fleet, dyn)
+    round_legs, notes = _round_legs(field.polygon, headland, legs[-1].end, field.name, fleet, dyn,
+                                    _straight_behind(legs))
     if notes:
         cells[-1] = dataclasses.replace(cells[-1], notes=tuple(notes))
     return cells, legs + round_legs, transits_m
@@ -373,9 +409,12 @@ def _best(tried: Iterator[_Route], field: Field, fleet: Fleet, dyn: TurnDynamics
     mainland_of = lambda cells: shapely.union_all([c.headland.mainland for c in cells])  # noqa: E731
     done = []
     for r in tried:
-        virtual = route_trajectory(r.legs, dyn.turn_speed_m_s, cruise, fleet.vehicle.max_accel_m_s2)
+        udyn, rigid = uturn_dynamics(fleet, dyn)
+        virtual = route_trajectory(r.legs, min(dyn.turn_speed_m_s, udyn.turn_speed_m_s), cruise,
+                                   fleet.vehicle.max_accel_m_s2)
         mainland = mainland_of(r.cells)
-        robots = tuple(label_work(offset_trajectory(virtual, rb.name, o), mainland)
+        robot_path = realigned_trajectory if rigid else offset_trajectory
+        robots = tuple(label_work(robot_path(virtual, rb.name, o), mainland)
                        for rb, o in zip(fleet.robots, fleet.offsets_m))
         worst = max(clearance_violation(inner, t.x, t.y) for t in robots)
         cov = coverage(field.polygon, list(robots), fleet.vehicle.working_width_m) if several else None
@@ -408,9 +447,10 @@ def plan(field: Field, fleet: Fleet, headland_m: float | None = None) -> FleetPl
     the shallowest headland that keeps every robot inside, then headland rounds along the boundary
     and around obstacles, transits inside the field, and each robot's parallel trajectory at its
     own speed (eq. 10, 13)."""
-    if fleet.plan.maneuver != "formation":
+    if fleet.plan.maneuver not in PLANNED_MANEUVERS:
         raise InputError(
-            f"{fleet.source}: plan.maneuver: {fleet.plan.maneuver!r} is not planned yet; only 'formation' is"
+            f"{fleet.source}: plan.maneuver: {fleet.plan.maneuver!r} is not planned yet; only "
+            + " and ".join(repr(m) for m in PLANNED_MANEUVERS) + " are"
         )
     vr = virtual_robot(fleet)
     dyn = turn_dynamics(vr, fleet)
