@@ -33,6 +33,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mav  # noqa: E402
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
+from missionkit.drive.progress import locate, path_index  # noqa: E402
 from missionkit.errors import InputError  # noqa: E402
 from missionkit.field import load_field  # noqa: E402
 from missionkit.fleet import Robot, load_fleet  # noqa: E402
@@ -314,28 +315,21 @@ class PlanTrack:
         self.duration = traj.duration_s
         turn_start = np.r_[True, self.kind[1:] != self.kind[:-1]] & (self.kind == TURN)
         self.turn_id = np.where(self.kind == TURN, np.cumsum(turn_start), 0)
+        self.index = path_index(traj)
 
     def project(self, x: np.ndarray, y: np.ndarray, back_m: float = 3.0, ahead_m: float = 4.0
                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(distance to the curve, arc length of the foot, leg index) for every point of a trace in
-        driving order; each point is matched to the legs within [s - back_m, s + ahead_m] of the last
-        match, so turns that share the headland are not confused."""
-        n = len(x)
-        best_d, best_s = np.full(n, np.inf), np.zeros(n)
-        best_leg = np.zeros(n, dtype=int)
-        s_prev = 0.0
-        ends = self.s0 + self.len
-        for i in range(n):
-            lo = int(np.searchsorted(ends, s_prev - back_m))
-            hi = int(np.searchsorted(self.s0, s_prev + ahead_m)) + 1
-            j = np.arange(lo, min(hi, len(self.len)))
-            L = np.maximum(self.len[j], 1e-9)
-            u = np.clip(((x[i] - self.ax[j]) * self.dx[j] + (y[i] - self.ay[j]) * self.dy[j]) / (L * L), 0, 1)
-            d = np.hypot(x[i] - self.ax[j] - u * self.dx[j], y[i] - self.ay[j] - u * self.dy[j])
-            k = int(np.argmin(d))
-            best_d[i], best_leg[i] = d[k], j[k]
-            best_s[i] = self.s0[j[k]] + u[k] * L[k]
-            s_prev = best_s[i]
+        driving order, matched as `drive` matches a robot (`locate`): within [s - back_m, s + ahead_m]
+        of the furthest match, so turns that share the headland are not confused, never past a cusp
+        the robot has not reached nor back before one it has (a robot backing up along the line it
+        came in on is matched on the reverse leg, not on the way in)."""
+        best_d, best_s = np.zeros(len(x)), np.zeros(len(x))
+        best_leg = np.zeros(len(x), dtype=int)
+        previous = None
+        for i in range(len(x)):
+            previous = locate(self.index, float(x[i]), float(y[i]), previous, ahead_m, back_m)
+            best_d[i], best_s[i], best_leg[i] = abs(previous.cross_track_m), previous.s, previous.leg
         return best_d, best_s, best_leg
 
 

@@ -423,6 +423,23 @@ def drive_fleet(field: str, fleet: str, vehicle_s: float, speedup: float, params
     return p, [b.metrics(b.trace_of(r.__dict__, p), t) for r, t in zip(recs, tracks)], recs, modes
 
 
+@pytest.mark.parametrize("phase", [0.0, 0.3, 0.6, 0.9])
+def test_the_figures_follow_a_robot_that_backs_up_along_the_line_it_came_in_on(phase):
+    """Forward 20 m, back 6 m along the same line, forward 30 m (the fleet backing up to reach the headland
+    rounds): a trace sampled every metre, from any phase, is matched on each leg as driven (0 m off, arc
+    length at most where a cusp leaves it ambiguous), not on the way in, from where it would never find the path again."""
+    from missionkit.planner.clothoid import Piece
+    from missionkit.planner.sampling import Leg, route_trajectory
+    legs = [Leg("pass", (0.0, 0.0, 0.0), (Piece(0.0, 0.0, 20.0),)),
+            Leg("transit", (20.0, 0.0, 0.0), (Piece(0.0, 0.0, 6.0, reverse=True), Piece(0.0, 0.0, 30.0)))]
+    traj = route_trajectory(legs, 1.0, 2.0, 0.5)
+    s = np.arange(phase, traj.s[-1], 1.0)
+    d, matched, _ = bench().PlanTrack(traj).project(np.interp(s, traj.s, traj.x), np.interp(s, traj.s, traj.y))
+    assert d.max() < 1e-6
+    assert np.abs(matched - s).max() <= 1.5
+    assert matched[-1] == pytest.approx(s[-1])
+
+
 def test_f5_leading_portion_drives_like_real_sitl():
     """The first 700 s of F5 for paper-n3 (three mocks at speedup 60): schedule lag and cross-track error
     within the range real ArduRover 4.7 SITL showed on the same missions (bench/drive.py with
