@@ -16,7 +16,7 @@ import yaml
 from missionkit.errors import FleetError
 from missionkit.resources import missions_dir
 
-MANEUVERS = ("formation", "realign-during", "realign-before", "independent")
+MANEUVERS = ("formation", "realign-during", "realign-before", "independent", "auto")
 TURNS = ("auto", "loop", "flat", "shifted")
 CORNERS = ("auto", "curve", "fishtail")
 NETWORK_SCHEMES = ("tcp", "tcpin", "udp", "udpin", "udpout")
@@ -48,6 +48,7 @@ class PlanSettings:
     max_mission_items: int = 655
     work_headland: bool = True
     corners: str = "auto"
+    safety_m: float | None = None
 
 
 @dataclass(frozen=True)
@@ -86,6 +87,12 @@ class Fleet:
         """Lateral offset of each robot from the fleet centre, positive to the left."""
         d = self.vehicle.working_width_m
         return tuple(((self.n + 1) / 2 - i) * d for i in range(1, self.n + 1))
+
+    @property
+    def safety_m(self) -> float:
+        """How far apart (centre to centre) the plan keeps robots that drive paths of their own in the
+        U-turns: `plan.safety_m`, else the working width (side by side they are that far apart)."""
+        return self.plan.safety_m if self.plan.safety_m is not None else self.vehicle.working_width_m
 
     def with_robots(self, robots: Iterable[Robot]) -> Fleet:
         """A copy of this fleet with other robots."""
@@ -192,7 +199,7 @@ _VEHICLE_REQUIRED = ("wheelbase_m", "max_steer_deg", "max_steer_rate_deg_s", "ma
 _VEHICLE_OPTIONAL = ("max_accel_m_s2", "max_lateral_accel_m_s2")
 _PLAN_OPTIONAL = (
     "max_steer_deg", "maneuver", "turn", "headland_m", "waypoint_tolerance_m", "max_mission_items", "work_headland",
-    "corners",
+    "corners", "safety_m",
 )
 _ROBOT_KEYS = ("name", "sysid", "connection")
 
@@ -309,6 +316,7 @@ class _Parser:
             max_mission_items=self.integer(p.get("max_mission_items", 655), "plan.max_mission_items", 3, None),
             work_headland=self.flag(p.get("work_headland", True), "plan.work_headland"),
             corners=self.choice(p, "plan", "corners", CORNERS),
+            safety_m=self.number(p, "plan", "safety_m", _positive, _METRES, None),
         )
 
     def flag(self, value: object, name: str) -> bool:

@@ -297,7 +297,7 @@ def test_messages_read_well(tmp_path: Path) -> None:
     )
     assert message(robot(2, "sysid", 1)) == "robots[2].sysid: 1 is used by robots[0] too"
     assert message(setter("plan", "maneuver", "zigzag")) == (
-        "plan.maneuver: must be one of formation, realign-during, realign-before, independent, got 'zigzag'"
+        "plan.maneuver: must be one of formation, realign-during, realign-before, independent, auto, got 'zigzag'"
     )
     typo = message(setter("vehicle", "wheelbase", 1.2))
     assert typo.startswith("vehicle.wheelbase: unknown key (did you mean wheelbase_m?)")

@@ -143,9 +143,9 @@ def test_flat_turns_for_passes_wider_than_the_turn():
     assert p.turn_counts["flat"] == len(p.layout.turns)
 
 
-def test_other_maneuvers_are_refused_not_ignored():
-    with pytest.raises(InputError, match="maneuver"):
-        plan(load_field("F1"), shipped_fleet("paper-n4").with_plan(maneuver="independent"))
+def test_an_unknown_maneuver_is_refused_not_ignored():
+    with pytest.raises(InputError, match="'zigzag' is not a U-turn strategy"):
+        plan(load_field("F1"), shipped_fleet("paper-n4").with_plan(maneuver="zigzag"))
 
 
 # What the random-field tests require of every drawn field: small fields for wide fleets lose their

@@ -1,6 +1,8 @@
-"""U-turn strategies: the fleet realigned during its turns (Fig. 6a), against formation."""
+"""U-turn strategies: the fleet realigned during its turns (Fig. 6a), before them (Fig. 6b) and turning
+independently (Fig. 6c), against formation."""
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -11,12 +13,14 @@ from hypothesis import strategies as st
 from shapely.geometry import LineString
 
 from conftest import MONTOLDRE_L93, metric_field, rectangle, shipped_fleet
+from missionkit.compare import compare, shortest
 from missionkit.field import load_field
 from missionkit.mission.items import build_missions
 from missionkit.planner.clothoid import cc_turn, chain
 from missionkit.planner.coverage import coverage, min_separation
 from missionkit.planner.formation import own_turn_dynamics
 from missionkit.planner.plan import plan
+from missionkit.planner.timing import schedule, separation, waiting_s
 from missionkit.planner.trajectory import SEGMENT_KINDS
 from test_formation import make_fleet, near_convex
 
@@ -131,3 +135,140 @@ def test_random_fields_realigned_keep_limits_room_and_separation(poly, n):
     assert min_separation(list(p.robots)) >= 1.0 - 1e-6
     cov = coverage(p.field.polygon, list(p.robots), 1.0)
     assert cov.overlap <= 0.05 and cov.field >= 0.92, cov
+
+
+# --- the line broken up: realigned before the turn (Fig. 6b) and independent turns (Fig. 6c) ---------
+
+OWN = ("independent", "realign-before")
+
+
+@pytest.fixture(scope="module")
+def own_plans():
+    return {(f, m): plan(load_field(f), shipped_fleet(fl).with_plan(maneuver=m)) for f, fl in PAPER for m in OWN}
+
+
+def assert_side_by_side_after_every_turn(p):
+    """When the fleet sets off on the next pass, every robot is at its place in the line: its offset to
+    the left of the virtual robot's heading, the line's order kept."""
+    v = p.virtual
+    for _, b in turn_runs(v):
+        t = v.t[b]
+        for r, o in zip(p.robots, p.fleet.offsets_m):
+            x, y = np.interp(t, r.t, r.x), np.interp(t, r.t, r.y)
+            assert math.hypot(x - (v.x[b] - o * math.sin(v.heading[b])), y - (v.y[b] + o * math.cos(v.heading[b]))) < 1e-6
+
+
+@pytest.mark.parametrize("fid", [f for f, _ in PAPER])
+@pytest.mark.parametrize("maneuver", OWN)
+def test_paper_fields_with_the_line_broken_up_in_the_turns(own_plans, paper_plans, fid, maneuver):
+    """Every robot within its own limits and half a working width inside on every sample, the field
+    covered, the robots never closer than the safety distance (the working width) at any instant, and
+    side by side again, in their order, on every next pass."""
+    p = own_plans[(fid, maneuver)]
+    assert_within_own_limits(p)
+    d = p.fleet.vehicle.working_width_m
+    cov = coverage(p.field.polygon, list(p.robots), d)
+    assert cov.field >= 0.98 and cov.overlap <= 0.05, cov
+    assert p.fleet.safety_m == d
+    assert separation(p.robots).min_m >= d - 0.01
+    assert_side_by_side_after_every_turn(p)
+    assert len(p.turn_timings) == sum(leg.kind == "turn" for leg in p.legs) > 0
+
+
+@pytest.mark.parametrize("fid", ["F1", "F2", "F3", "F4"])
+@pytest.mark.parametrize("maneuver", OWN)
+def test_broken_up_turns_need_less_headland_than_formation_for_four_and_eight_robots(own_plans, paper_plans, fid,
+                                                                                     maneuver):
+    formation, _ = paper_plans[fid]
+    assert own_plans[(fid, maneuver)].headland_m < formation.headland_m
+
+
+def test_independent_robots_wait_where_their_turns_cross_and_the_plan_says_how_long(own_plans):
+    """F1, 4 robots turning on their own: the inner robot's loop crosses the outer robots' flat turns,
+    so some start later; a robot with a delay stands at its pass end until then, and the fleet sets
+    off when the last one is at its next pass start."""
+    p = own_plans[("F1", "independent")]
+    waited = [t for t in p.turn_timings if max(t.delays_s) > 0]
+    assert waited
+    timing = waited[0]
+    k = int(np.argmax(timing.delays_s))
+    r = p.robots[k]
+    during = (r.t >= timing.t_s - 1e-9) & (r.t <= timing.t_s + timing.delays_s[k] + 1e-9)
+    assert during.sum() >= 2
+    assert np.ptp(r.x[during]) < 1e-9 and np.ptp(r.y[during]) < 1e-9
+    assert max(waiting_s(r) for r in p.robots) > 0
+
+
+def test_realigned_before_the_turn_the_robots_take_one_tight_turn_one_behind_another(own_plans):
+    """Fig. 6b: beyond the pass ends every robot changes lane onto the fleet's centre line; they share
+    the same U-turn (at least the half turn at their own curvature limit), at different times."""
+    p = own_plans[("F3", "realign-before")]
+    a, b = turn_runs(p.virtual)[3]
+    t0, t1 = p.virtual.t[a], p.virtual.t[b]
+    paths = []
+    for r in p.robots:
+        sel = (r.t >= t0) & (r.t <= t1)
+        paths.append(LineString(np.column_stack([r.x[sel], r.y[sel]])))
+    half_turn = math.pi / own_turn_dynamics(p.fleet, p.dynamics.turn_speed_m_s).curvature_1_m
+    core = paths[0]
+    for other in paths[1:]:
+        assert core.buffer(0.01).intersection(other).length >= half_turn
+
+
+def test_missions_carry_the_independent_turns(own_plans):
+    p = own_plans[("F5", "independent")]
+    for traj, rm in zip(p.robots, build_missions(p)):
+        w = rm.waypoints
+        assert shapely.hausdorff_distance(LineString(w.xy), LineString(traj.xy()), densify=0.05) \
+            <= p.fleet.plan.waypoint_tolerance_m + 1e-6
+
+
+@settings(max_examples=6, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(poly=near_convex(), n=st.integers(2, 8), maneuver=st.sampled_from(OWN))
+def test_random_fields_with_the_line_broken_up_keep_limits_room_separation_and_order(poly, n, maneuver):
+    if not poly.is_valid or poly.area < 8000 or poly.geom_type != "Polygon":
+        return
+    p = plan(metric_field(poly), make_fleet(n).with_plan(maneuver=maneuver))
+    assert_within_own_limits(p)
+    assert separation(p.robots).min_m >= 1.0 - 0.01
+    assert_side_by_side_after_every_turn(p)
+    cov = coverage(p.field.polygon, list(p.robots), 1.0)
+    assert cov.overlap <= 0.05 and cov.field >= 0.92, cov
+
+
+def test_crossing_paths_are_timed_apart_and_a_path_through_a_waiting_robot_is_refused():
+    """Two robots on crossing straights: one waits until the other has passed, and they never come
+    closer than the safety distance; a path that runs over where another robot stands is refused."""
+    from missionkit.planner.clothoid import Piece
+    from missionkit.planner.sampling import Leg, route_trajectory
+    go = lambda x, y, h, length: route_trajectory([Leg("turn", (x, y, h), (Piece(0.0, 0.0, length),))],  # noqa: E731
+                                                  1.0, 1.0, 1.0, halt=("turn",))
+    a, b = go(0.0, 0.0, 0.0, 20.0), go(10.0, -10.0, math.pi / 2, 20.0)
+    plan_ = schedule([a, b], 2.0)
+    assert plan_ is not None and min(plan_.delays_s) == 0 and max(plan_.delays_s) > 0
+    ta, tb = plan_.delays_s
+    moved = [dataclasses.replace(a, t=a.t + ta), dataclasses.replace(b, t=b.t + tb)]
+    assert separation(moved).min_m >= 2.0 - 0.01
+    assert schedule([a, go(10.0, 1.0, -math.pi / 2, 2.0)], 2.0) is None
+
+
+def test_compare_figures_are_those_of_the_plans_and_auto_picks_the_soonest_done():
+    """`compare` on F5 with paper-n3: each strategy's figures are measured on its own plan (time to the
+    last robot done, deepest headland, coverage, closest approach) and `maneuver: auto` plans the
+    strategy compare calls shortest."""
+    field, fleet = load_field("F5"), shipped_fleet("paper-n3")
+    figs, plans = compare(field, fleet)
+    assert [f.maneuver for f in figs] == ["formation", "realign-during", "realign-before", "independent"]
+    for f in figs:
+        assert f.error is None
+        p = plan(field, fleet.with_plan(maneuver=f.maneuver))
+        assert f.total_s == pytest.approx(max(r.t[-1] for r in p.robots))
+        assert f.headland_m == pytest.approx(p.headland_m)
+        assert f.coverage_field == pytest.approx(coverage(field.polygon, list(p.robots), 1.0).field)
+        assert f.min_separation_m == pytest.approx(separation(p.robots).min_m, abs=1e-4)
+        assert f.turns == len(turn_runs(p.virtual))
+        assert f.turn_s_median > 0 and f.headland_traffic_m_per_ha > 0
+    auto = plan(field, fleet.with_plan(maneuver="auto"))
+    assert auto.fleet.plan.maneuver == shortest(figs)
+    assert max(r.t[-1] for r in auto.robots) == pytest.approx(min(f.total_s for f in figs))
+    assert any("maneuver auto chose" in w for w in auto.warnings)

@@ -9,6 +9,7 @@ import numpy as np
 import shapely
 from shapely.geometry.base import BaseGeometry
 
+from missionkit.planner.timing import separation
 from missionkit.planner.trajectory import SEGMENT_KINDS, WORKED_KINDS, Trajectory
 
 _WORKED = np.array([SEGMENT_KINDS.index(k) for k in WORKED_KINDS])
@@ -51,14 +52,15 @@ def swaths(trajs: list[Trajectory], width_m: float) -> list[tuple[str, BaseGeome
 
 
 def min_separation(trajs: list[Trajectory]) -> float:
-    """Smallest distance between any two robots at the same instant (on the first one's time
-    stamps; the others interpolated where theirs differ, and held at their ends)."""
+    """Smallest distance between any two robots at the same instant: on their common time stamps, or
+    (robots that wait on their own in the U-turns) on every sample time of either robot of a pair."""
     t = trajs[0].t
-    xs = [r.x if np.array_equal(r.t, t) else np.interp(t, r.t, r.x) for r in trajs]
-    ys = [r.y if np.array_equal(r.t, t) else np.interp(t, r.t, r.y) for r in trajs]
+    if not all(np.array_equal(r.t, t) for r in trajs[1:]):
+        found = separation(trajs)
+        return found.min_m if found is not None else float("inf")
     best = np.inf
-    for i, j in combinations(range(len(xs)), 2):
-        best = min(best, float(np.min(np.hypot(xs[i] - xs[j], ys[i] - ys[j]))))
+    for i, j in combinations(range(len(trajs)), 2):
+        best = min(best, float(np.min(np.hypot(trajs[i].x - trajs[j].x, trajs[i].y - trajs[j].y))))
     return best
 
 

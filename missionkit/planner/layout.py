@@ -11,11 +11,12 @@ import shapely
 from shapely.geometry.base import BaseGeometry
 
 from missionkit.errors import InputError
-from missionkit.planner.clothoid import chain, sample_pieces
+from missionkit.planner.clothoid import Piece, chain, sample_pieces
 from missionkit.planner.distance import boundary_distance
 from missionkit.planner.direction import Direction
 from missionkit.planner.formation import TurnDynamics
 from missionkit.planner.passes import Passes, plan_passes
+from missionkit.planner.path_planning.maneuvers import OwnTurns
 from missionkit.planner.patterns import boustrophedon, racetrack
 from missionkit.planner.turns import Turn, TurnInfeasible, plan_turn, u_turn_width
 
@@ -134,11 +135,13 @@ def turn_samples(turns: tuple[Turn, ...], ds: float) -> dict[str, np.ndarray]:
     return {"x": smp["x"], "y": smp["y"], "heading": smp["heading"], "turn": owner_arr[smp["piece"]]}
 
 
-def _robot_points(turns: tuple[Turn, ...], offsets: np.ndarray, ds: float,
-                  rigid: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _robot_points(turns: tuple[Turn, ...], offsets: np.ndarray, ds: float, rigid: bool = False,
+                  own: OwnTurns | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Where the robots at `offsets` are on every sample of the turns, and which turn each is on: on
-    the parallel curves (formation), or `rigid`ly shifted as they were at the turn's start (each
-    robot drives the turn itself: realigned during it)."""
+    the parallel curves (formation), `rigid`ly shifted as they were at the turn's start (each robot
+    drives the turn itself: realigned during it), or on paths of their `own` through each turn."""
+    if own is not None:
+        return _own_points(turns, offsets, ds, own)
     smp = turn_samples(turns, ds)
     h = np.array([t.start[2] for t in turns])[smp["turn"]] if rigid and len(smp["turn"]) else smp["heading"]
     nx, ny = -np.sin(h), np.cos(h)
@@ -147,11 +150,33 @@ def _robot_points(turns: tuple[Turn, ...], offsets: np.ndarray, ds: float,
     return px, py, np.tile(smp["turn"], len(offsets))
 
 
+def _own_points(turns: tuple[Turn, ...], offsets: np.ndarray, ds: float,
+                own: OwnTurns) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Samples of every robot's own path through each turn (`own.paths` between the turn's ends)."""
+    pieces, poses, owner = [], [], []
+    for j, turn in enumerate(turns):
+        if not turn.pieces:
+            continue
+        end = chain(list(turn.pieces), *turn.start)[-1]
+        for pose, path in own.paths(turn.start, (float(end[0]), float(end[1]), float(end[2])), offsets):
+            chained = chain(list(path), *pose)
+            pieces += list(path)
+            poses.append(chained[:-1])
+            owner += [j] * len(path)
+            poses.append(chained[-1:])
+            pieces.append(Piece(0.0, 0.0, 0.0))
+            owner.append(j)
+    if not pieces:
+        return np.zeros(0), np.zeros(0), np.zeros(0, int)
+    smp = sample_pieces(pieces[:-1], np.vstack(poses), ds)
+    return smp["x"], smp["y"], np.asarray(owner)[smp["piece"]]
+
+
 def turn_slacks(inner: BaseGeometry, turns: tuple[Turn, ...], offsets: np.ndarray, ds: float = CHECK_DS_M,
-                rigid: bool = False) -> np.ndarray:
+                rigid: bool = False, own: OwnTurns | None = None) -> np.ndarray:
     """Per turn, the smallest signed distance of the robots at `offsets` to the boundary of `inner`
     (negative outside). Turns with no pieces get +inf."""
-    px, py, owner = _robot_points(turns, offsets, ds, rigid)
+    px, py, owner = _robot_points(turns, offsets, ds, rigid, own)
     slack = np.full(len(turns), np.inf)
     if len(px) == 0:
         return slack
@@ -162,10 +187,10 @@ def turn_slacks(inner: BaseGeometry, turns: tuple[Turn, ...], offsets: np.ndarra
 
 
 def turns_outside(inner: BaseGeometry, turns: tuple[Turn, ...], offsets: np.ndarray, ds: float = CHECK_DS_M,
-                  rigid: bool = False) -> np.ndarray:
+                  rigid: bool = False, own: OwnTurns | None = None) -> np.ndarray:
     """Per turn, whether a robot at `offsets` leaves `inner` on some sample: turn_slacks(...) < 0,
     without measuring the distances (the fit's final check needs only the sign)."""
-    px, py, owner = _robot_points(turns, offsets, ds, rigid)
+    px, py, owner = _robot_points(turns, offsets, ds, rigid, own)
     out = np.zeros(len(turns), bool)
     if len(px):
         out[owner[~shapely.contains_xy(inner, px, py)]] = True
@@ -227,7 +252,7 @@ def _shorter(passes: Passes, order: np.ndarray, j: int) -> int:
 
 def fit_depths(inner: BaseGeometry, passes: Passes, order: np.ndarray, start: float, dyn: TurnDynamics,
                mode: str, offsets: np.ndarray, tolerance: float = 0.01,
-               rigid: bool = False) -> tuple[np.ndarray, tuple[Turn, ...]]:
+               rigid: bool = False, own: OwnTurns | None = None) -> tuple[np.ndarray, tuple[Turn, ...]]:
     """For every turn the shallowest headland (to `tolerance`) that keeps the robots inside `inner`.
 
     Each turn is solved on its own (its depth trims only the two pass ends it joins): secant steps
@@ -238,7 +263,7 @@ def fit_depths(inner: BaseGeometry, passes: Passes, order: np.ndarray, start: fl
     boundary wherever it is convex); every stage ends with a check of all of them.
     """
     n = len(order) - 1
-    probe = np.unique(offsets[[int(np.argmin(offsets)), int(np.argmax(offsets))]])
+    probe = offsets if own is not None else np.unique(offsets[[int(np.argmin(offsets)), int(np.argmax(offsets))]])
     ends = passes.endpoints(0.0, order)
     d = np.full(n, float(start))
     bad = np.full(n, -np.inf)
@@ -254,7 +279,7 @@ def fit_depths(inner: BaseGeometry, passes: Passes, order: np.ndarray, start: fl
                 break
             for j in active:
                 turns[j] = _turn(ends, order, d, j, dyn, mode)
-            slack = turn_slacks(inner, tuple(turns[j] for j in active), probe, ds, rigid)
+            slack = turn_slacks(inner, tuple(turns[j] for j in active), probe, ds, rigid, own)
             dj = d[active]
             ok = slack >= -1e-9
             moved = np.abs(dj - last_d[active]) > 1e-6
@@ -279,7 +304,7 @@ def fit_depths(inner: BaseGeometry, passes: Passes, order: np.ndarray, start: fl
             raise TurnInfeasible("no headland depth keeps this turn inside the field", drop)
         d = good.copy()
         active = np.flatnonzero(turns_outside(inner, tuple(_turn(ends, order, d, j, dyn, mode) for j in range(n)), offsets,
-                                              rigid=rigid))
+                                              rigid=rigid, own=own))
         good[active] = np.inf
         last[:] = np.nan
     final = tuple(_turn(ends, order, d, j, dyn, mode) for j in range(n))
@@ -311,14 +336,15 @@ def _side_room(margins: tuple[float, float], bulge: tuple[float, float]) -> tupl
 
 def plan_layout(field: BaseGeometry, name: str, direction: Direction, spacing: float, dyn: TurnDynamics,
                 mode: str, cruise: float, offsets: np.ndarray, margin: float, depth: float | None,
-                start: float, safety: float = 0.02, room: BaseGeometry | None = None, rigid: bool = False) -> Layout:
+                start: float, safety: float = 0.02, room: BaseGeometry | None = None, rigid: bool = False,
+                own: OwnTurns | None = None) -> Layout:
     """Passes whose swaths lie in the field, the visiting order of shortest turn time, and the turn
     depths: `depth` for every turn, or (None) per turn the shallowest that keeps the robots
     `margin` inside `room` (the field itself unless the field is one cell of a larger one, whose
     neighbours the turns may cross). Room is kept at the sides for turns that bulge beyond the
     outermost passes. Depths are fitted `safety` metres deeper than needed, as the fit samples the
     turns coarsely. `rigid`: the robots drive the turns themselves, shifted (realigned during them),
-    not on parallel curves. Raises InputError when nothing fits."""
+    not on parallel curves; `own`: each robot drives a path of its own through every turn. Raises InputError when nothing fits."""
     room = field if room is None else room
     inner = room.buffer(-margin - 0.005)
     fit_inner = room.buffer(-margin - safety) if depth is None else inner
@@ -346,7 +372,8 @@ def plan_layout(field: BaseGeometry, name: str, direction: Direction, spacing: f
             if passes.count == 1:
                 depths, turns = np.zeros(0), ()
             elif depth is None:
-                depths, turns = fit_depths(fit_inner, passes, order, guess, dyn, mode, extremes, rigid=rigid)
+                depths, turns = fit_depths(fit_inner, passes, order, guess, dyn, mode,
+                                           offsets if own is not None else extremes, rigid=rigid, own=own)
             else:
                 depths = np.full(passes.count - 1, depth)
                 turns = turns_for(passes, order, depths, dyn, mode)
@@ -370,7 +397,7 @@ def plan_layout(field: BaseGeometry, name: str, direction: Direction, spacing: f
     layout = built
     turns = layout.turns
     if depth is not None and len(turns):
-        worst = float(turn_slacks(inner, turns, offsets, rigid=rigid).min())
+        worst = float(turn_slacks(inner, turns, offsets, rigid=rigid, own=own).min())
         if worst < -1e-3:
             raise InputError(
                 f"{name}: with a headland of {depth:.2f} m the robots come {-worst:.2f} m closer to the field "

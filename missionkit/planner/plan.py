@@ -27,7 +27,9 @@ from missionkit.planner.headland_generator.paths import round_loops
 from missionkit.planner.clothoid import Piece
 from missionkit.planner.coverage import coverage
 from missionkit.planner.decomposition import cut_at_steps, decompose, monotone_cells
+from missionkit.planner.path_planning.maneuvers import OWN_PATH_MANEUVERS, OwnTurns
 from missionkit.planner.path_planning.ring import ring_path
+from missionkit.planner.own_paths import TurnTiming, own_path_trajectories
 from missionkit.planner.route_planning.transit import order_cells, transit
 from missionkit.planner.headland import direction_area, headland_estimate
 from missionkit.planner.layout import Layout, clearance_violation, plan_layout
@@ -93,6 +95,7 @@ class FleetPlan:
     robots: tuple[Trajectory, ...]
     checks: tuple[RobotCheck, ...]
     warnings: tuple[str, ...]
+    turn_timings: tuple[TurnTiming, ...] = ()
 
     @property
     def main_cell(self) -> CellPlan:
@@ -143,15 +146,19 @@ def true_azimuth(field: Field, direction: Direction) -> float:
     return float(az % 180.0)
 
 
-PLANNED_MANEUVERS = ("formation", "realign-during")
+PLANNED_MANEUVERS = ("formation", "realign-during", "realign-before", "independent")
 
 
-def uturn_dynamics(fleet: Fleet, dyn: TurnDynamics) -> tuple[TurnDynamics, bool]:
-    """How the fleet takes its U-turns, and whether each robot drives the turn itself (realigned
-    during it, Fig. 6a: its own limits, shifted, not on a parallel curve) or the fleet turns as one."""
-    if fleet.plan.maneuver == "realign-during":
-        return own_turn_dynamics(fleet, dyn.turn_speed_m_s), True
-    return dyn, False
+def uturn_dynamics(fleet: Fleet, dyn: TurnDynamics) -> tuple[TurnDynamics, bool, OwnTurns | None]:
+    """How the fleet takes its U-turns: as one (formation), each robot driving the same turn itself
+    within its own limits, shifted (realigned during it, Fig. 6a: `rigid`), or each on a path of its
+    `own` (realigned before it, Fig. 6b; independently, Fig. 6c)."""
+    if fleet.plan.maneuver == "formation":
+        return dyn, False, None
+    udyn = own_turn_dynamics(fleet, dyn.turn_speed_m_s)
+    if fleet.plan.maneuver in OWN_PATH_MANEUVERS:
+        return udyn, False, OwnTurns(fleet.plan.maneuver, udyn.curvature_1_m, udyn.sharpness_1_m2, fleet.plan.turn)
+    return udyn, True, None
 
 
 def _rounds_to_fill(cell: BaseGeometry, width: float) -> int:
@@ -216,10 +223,10 @@ def _plan_cell(cell: Polygon, direction: Direction, label: str, fleet: Fleet, dy
     offsets = np.asarray(fleet.offsets_m)
     kappa, sigma = dyn.curvature_1_m, dyn.sharpness_1_m2
     notes: list[str] = []
-    udyn, rigid = uturn_dynamics(fleet, dyn)
+    udyn, rigid, own = uturn_dynamics(fleet, dyn)
     try:
         layout = plan_layout(cell, label, direction, spacing, udyn, fleet.plan.turn, cruise, offsets, d / 2,
-                             requested, first, safety, rigid=rigid)
+                             requested, first, safety, rigid=rigid, own=own)
     except InputError as e:
         if requested is not None:
             raise
@@ -309,9 +316,9 @@ def _shared_headland(split, field: Field, fleet: Fleet, dyn: TurnDynamics, cruis
     spacing = fleet.n * d
     offsets = np.asarray(fleet.offsets_m)
     grown = [c.buffer(spacing * reach, join_style="mitre").intersection(field.polygon) for c, _ in split]
-    udyn, rigid = uturn_dynamics(fleet, dyn)
+    udyn, rigid, own = uturn_dynamics(fleet, dyn)
     layouts = [plan_layout(r, f"{field.name} cell {k + 1}", direction, spacing, udyn, fleet.plan.turn, cruise,
-                           offsets, d / 2, requested, first, safety, room=field.polygon, rigid=rigid)
+                           offsets, d / 2, requested, first, safety, room=field.polygon, rigid=rigid, own=own)
                for k, (r, (_, direction)) in enumerate(zip(grown, split))]
     if fleet.plan.work_headland:
         ends = np.concatenate([lay.endpoints(float(o)).reshape(-1, 2) for lay in layouts for o in offsets])
@@ -348,6 +355,7 @@ class _Route:
     worst: float = math.inf
     covered: float = -1.0
     twice: float = 0.0
+    timings: tuple = ()
 
 
 def _ways(split, stepped) -> list[tuple[str, tuple]]:
@@ -407,21 +415,35 @@ def _best(tried: Iterator[_Route], field: Field, fleet: Fleet, dyn: TurnDynamics
     every robot inside, the one that covers most within MAX_TWICE (or covers most less what it
     works twice). Coverage is measured only when there are `several` ways."""
     mainland_of = lambda cells: shapely.union_all([c.headland.mainland for c in cells])  # noqa: E731
-    done = []
+    done: list[_Route] = []
+    failed: list[str] = []
     for r in tried:
-        udyn, rigid = uturn_dynamics(fleet, dyn)
-        virtual = route_trajectory(r.legs, min(dyn.turn_speed_m_s, udyn.turn_speed_m_s), cruise,
-                                   fleet.vehicle.max_accel_m_s2)
+        udyn, rigid, own = uturn_dynamics(fleet, dyn)
+        turn_speed = min(dyn.turn_speed_m_s, udyn.turn_speed_m_s)
+        accel = fleet.vehicle.max_accel_m_s2
+        virtual = route_trajectory(r.legs, turn_speed, cruise, accel, halt=("turn",) if own else ())
         mainland = mainland_of(r.cells)
-        robot_path = realigned_trajectory if rigid else offset_trajectory
-        robots = tuple(label_work(robot_path(virtual, rb.name, o), mainland)
-                       for rb, o in zip(fleet.robots, fleet.offsets_m))
+        names = tuple(rb.name for rb in fleet.robots)
+        timings: tuple[TurnTiming, ...] = ()
+        if own is not None:
+            try:
+                virtual, moved, timings = own_path_trajectories(virtual, names, np.asarray(fleet.offsets_m), own,
+                                                                udyn.turn_speed_m_s, cruise, accel, fleet.safety_m)
+            except InputError as e:
+                failed.append(f"{field.name}: {e}")
+                continue
+        else:
+            robot_path = realigned_trajectory if rigid else offset_trajectory
+            moved = tuple(robot_path(virtual, n, o) for n, o in zip(names, fleet.offsets_m))
+        robots = tuple(label_work(t, mainland) for t in moved)
         worst = max(clearance_violation(inner, t.x, t.y) for t in robots)
         cov = coverage(field.polygon, list(robots), fleet.vehicle.working_width_m) if several else None
-        done.append(dataclasses.replace(r, virtual=virtual, robots=robots, worst=worst,
+        done.append(dataclasses.replace(r, virtual=virtual, robots=robots, worst=worst, timings=timings,
                                         covered=cov.field if cov else 0.0, twice=cov.overlap if cov else 0.0))
         if worst == 0 and (not several or (done[-1].covered >= GOOD_COVER and done[-1].twice <= MAX_TWICE)):
             return done[-1]
+    if not done:
+        raise InputError(failed[0])
     inside = [r for r in done if r.worst == 0]
     best = max(inside, key=lambda r: (r.twice <= MAX_TWICE, r.covered if r.twice <= MAX_TWICE else r.covered - r.twice)) \
         if inside else min(done, key=lambda r: r.worst)
@@ -441,16 +463,40 @@ def _no_room(field: Field, d: float) -> str:
             f"(the largest, {big.area:.0f} m², is centred at {float(lat):.6f}, {float(lon):.6f})")
 
 
+def plan_duration_s(p: FleetPlan) -> float:
+    """How long the fleet takes, until the last robot is done."""
+    return max(float(r.t[-1] - r.t[0]) for r in p.robots)
+
+
+def _shortest(field: Field, fleet: Fleet, headland_m: float | None) -> FleetPlan:
+    """`maneuver: auto`: the field planned with every U-turn strategy, the one that works it soonest."""
+    plans, errors = [], []
+    for m in PLANNED_MANEUVERS:
+        try:
+            plans.append(plan(field, fleet.with_plan(maneuver=m), headland_m))
+        except InputError as e:
+            errors.append(f"{m}: {e}")
+    if not plans:
+        raise InputError(f"{field.name}: no U-turn strategy plans this field ({'; '.join(errors)})")
+    best = min(plans, key=plan_duration_s)
+    others = ", ".join(f"{p.fleet.plan.maneuver} {plan_duration_s(p):.0f} s" for p in plans if p is not best)
+    note = (f"{field.name}: maneuver auto chose {best.fleet.plan.maneuver}, the soonest done "
+            f"({plan_duration_s(best):.0f} s" + (f"; {others}" if others else "") + ")")
+    return dataclasses.replace(best, warnings=(note,) + best.warnings)
+
+
 def plan(field: Field, fleet: Fleet, headland_m: float | None = None) -> FleetPlan:
     """Plan the fleet's coverage of a whole field in formation: cells that one driving direction
     crosses each (§II-E per cell), passes spaced n·d with continuous-curvature U-turns (§II-D) in
     the shallowest headland that keeps every robot inside, then headland rounds along the boundary
     and around obstacles, transits inside the field, and each robot's parallel trajectory at its
     own speed (eq. 10, 13)."""
+    if fleet.plan.maneuver == "auto":
+        return _shortest(field, fleet, headland_m)
     if fleet.plan.maneuver not in PLANNED_MANEUVERS:
         raise InputError(
-            f"{fleet.source}: plan.maneuver: {fleet.plan.maneuver!r} is not planned yet; only "
-            + " and ".join(repr(m) for m in PLANNED_MANEUVERS) + " are"
+            f"{fleet.source}: plan.maneuver: {fleet.plan.maneuver!r} is not a U-turn strategy; use "
+            + ", ".join(repr(m) for m in PLANNED_MANEUVERS) + " or 'auto'"
         )
     vr = virtual_robot(fleet)
     dyn = turn_dynamics(vr, fleet)
@@ -511,4 +557,5 @@ def plan(field: Field, fleet: Fleet, headland_m: float | None = None) -> FleetPl
         robots=robots,
         checks=tuple(check_robot(r, fleet.vehicle.wheelbase_m) for r in robots),
         warnings=tuple(warnings),
+        turn_timings=tuple(chosen.timings),
     )

@@ -72,14 +72,16 @@ def _cut_straight(p: Piece, pose: np.ndarray, cuts: list[float]) -> tuple[list[P
     return pieces, poses
 
 
-def route_trajectory(legs: list[Leg], turn_speed: float, cruise: float, accel: float) -> Trajectory:
+def route_trajectory(legs: list[Leg], turn_speed: float, cruise: float, accel: float,
+                     halt: tuple[str, ...] = ()) -> Trajectory:
     """Sample every leg: curves and reverse straights every CURVE_DS_M, straights at their ends and
     densely (RAMP_DS_M) where the speed ramps between cruise and the turn speed, or down to rest
     at a cusp, and at every leg mark. Reverse straights are driven at the turn speed; reverse and
-    idle pieces are `transit` (not worked)."""
+    idle pieces are `transit` (not worked). Legs of the kinds in `halt` start and end at rest."""
     ramp = ramp_length(cruise, turn_speed, accel)
     stop_ramp = ramp_length(cruise, 0.0, accel)
     flat: list[tuple[Piece, np.ndarray, int, tuple[float, ...]]] = []
+    rest_at: list[int] = []
     end = None
     transit = SEGMENT_KINDS.index("transit")
     for leg in legs:
@@ -89,14 +91,18 @@ def route_trajectory(legs: list[Leg], turn_speed: float, cruise: float, accel: f
         chained = chain(lp, *leg.start)
         offset = 0.0
         k = SEGMENT_KINDS.index(leg.kind)
+        if leg.kind in halt:
+            rest_at += [len(flat), len(flat) + len(lp)]
         for p, pose in zip(lp, chained[:-1]):
             marks = tuple(m - offset for m in leg.marks if offset < m < offset + p.length)
             flat.append((p, pose, transit if (p.reverse or p.idle) else k, marks))
             offset += p.length
         end = chained[-1]
     back = np.array([p.reverse for p, *_ in flat], dtype=bool)
-    cusp_before = np.concatenate([[False], back[1:] != back[:-1]])
-    cusp_after = np.concatenate([back[1:] != back[:-1], [False]])
+    at_rest = np.zeros(len(flat) + 1, dtype=bool)
+    at_rest[rest_at] = True
+    at_rest[1:-1] |= back[1:] != back[:-1]
+    cusp_before, cusp_after = at_rest[:-1], at_rest[1:]
     pieces: list[Piece] = []
     poses: list[np.ndarray] = []
     kinds: list[int] = []
@@ -123,7 +129,8 @@ def route_trajectory(legs: list[Leg], turn_speed: float, cruise: float, accel: f
     smp = sample_pieces(pieces, pose_arr, ds)
     lengths = np.array([p.length for p in pieces])
     starts = np.concatenate([[0.0], np.cumsum(lengths)])
-    stops = starts[1:-1][reverse[1:] != reverse[:-1]]
+    flat_starts = np.concatenate([[0.0], np.cumsum([p.length for p, *_ in flat])])
+    stops = np.concatenate([starts[1:-1][reverse[1:] != reverse[:-1]], flat_starts[rest_at]])
     v = speed_profile(smp["s"], starts[:-1][slow], starts[1:][slow], cruise, turn_speed, accel, stops)
     back_smp = reverse[smp["piece"]]
     back_smp[-1] = False

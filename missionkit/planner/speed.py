@@ -20,7 +20,7 @@ def speed_profile(s: np.ndarray, curve_starts: np.ndarray, curve_ends: np.ndarra
         stops = np.sort(np.asarray(stops, float))
         j = np.clip(np.searchsorted(stops, s), 1, len(stops)) if len(stops) > 1 else np.ones(len(s), dtype=int)
         near = np.minimum(np.abs(s - stops[j - 1]), np.abs(s - stops[np.minimum(j, len(stops) - 1)]))
-        v = np.minimum(v, np.sqrt(2 * accel * near))
+        v = np.minimum(v, np.sqrt(2 * accel * np.where(near < 1e-9, 0.0, near)))
     if len(curve_starts) == 0:
         return v
     nxt = np.searchsorted(curve_starts, s, side="left")

@@ -9,8 +9,9 @@ vehicle:                       # the robot model, shared by every robot
 plan:                          # how the virtual robot at the fleet centre is planned
   speed_m_s: 2.0               # cruise speed of the virtual robot (m/s)
   max_steer_deg: 21            # extra steering cap on the virtual robot, tighter for larger n (deg)
-  # (the paper ran F5 and F6 with n = 3 "independently during the maneuvers"; formation is what missionkit plans today)
-  maneuver: formation          # formation | realign-during | realign-before | independent
+  # (the paper ran F5 and F6 with n = 3 "independently during the maneuvers": maneuver: independent plans that;
+  #  formation stays the default here, the plan the drive figures were measured on: see missionkit compare)
+  maneuver: formation          # formation | realign-during | realign-before | independent | auto
   turn: auto                   # headland turn: auto | loop | flat | shifted
   headland_m: auto             # headland width (m) the U-turns use; auto = the shallowest that fits
   work_headland: true          # after the mainland, work the headland in rounds along the boundary

@@ -9,7 +9,7 @@ vehicle:                       # the robot model, shared by every robot
 plan:                          # how the virtual robot at the fleet centre is planned
   speed_m_s: 2.0               # cruise speed of the virtual robot (m/s)
   max_steer_deg: 12            # extra steering cap on the virtual robot, tighter for larger n (deg)
-  maneuver: formation          # formation | realign-during | realign-before | independent
+  maneuver: formation          # formation | realign-during | realign-before | independent | auto
   turn: auto                   # headland turn: auto | loop | flat | shifted
   headland_m: auto             # headland width (m) the U-turns use; auto = the shallowest that fits
   work_headland: true          # after the mainland, work the headland in rounds along the boundary

@@ -1,0 +1,128 @@
+"""Each robot's whole trajectory when the robots take the U-turns on paths of their own (Fig. 6b, 6c):
+in formation on the passes and in the headland rounds (parallel curves, eq. 10, 13), and at every
+U-turn at rest at its pass end, off at its scheduled start, along its own path, at rest at its next
+pass start until the fleet sets off again together."""
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from missionkit.errors import InputError
+from missionkit.planner.path_planning.maneuvers import OwnTurns
+from missionkit.planner.sampling import Leg, route_trajectory
+from missionkit.planner.timing import schedule
+from missionkit.planner.formation import offset_trajectory
+from missionkit.planner.trajectory import SEGMENT_KINDS, Trajectory
+
+TURN = SEGMENT_KINDS.index("turn")
+HALF_PI = math.pi / 2
+
+
+@dataclass(frozen=True)
+class TurnTiming:
+    """One U-turn: when the fleet stopped at the pass ends (plan time, s), how long until it sets off
+    again (s), and per robot its wait before it starts its own path (s)."""
+
+    t_s: float
+    duration_s: float
+    delays_s: tuple[float, ...]
+
+
+def _turn_runs(virtual: Trajectory) -> list[tuple[int, int]]:
+    """(first, last) sample of every run of U-turn samples."""
+    turn = virtual.segment == TURN
+    edges = np.diff(np.concatenate([[0], turn.astype(int), [0]]))
+    starts, stops = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
+    return [(int(a), int(b)) for a, b in zip(starts, stops)]
+
+
+def _slice(tr: Trajectory, a: int, b: int, shift: float) -> dict[str, np.ndarray]:
+    return {"x": tr.x[a:b], "y": tr.y[a:b], "heading": tr.heading[a:b], "curvature": tr.curvature[a:b],
+            "speed": tr.speed[a:b], "t": tr.t[a:b] + shift, "segment": tr.segment[a:b],
+            "reverse": tr.backwards[a:b]}
+
+
+def _hold(tr: Trajectory, k: int, t: float) -> dict[str, np.ndarray]:
+    """One sample at rest where `tr`'s sample k is, at time t."""
+    return {"x": tr.x[k:k + 1], "y": tr.y[k:k + 1], "heading": tr.heading[k:k + 1], "curvature": np.zeros(1),
+            "speed": np.zeros(1), "t": np.array([t]), "segment": np.array([TURN], np.uint8),
+            "reverse": np.zeros(1, bool)}
+
+
+def _joined(name: str, parts: list[dict[str, np.ndarray]]) -> Trajectory:
+    cat = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+    rev = cat.pop("reverse").astype(bool)
+    return Trajectory(name=name, reverse=rev if rev.any() else None, **cat)
+
+
+def _canonical(end: tuple[float, float, float], start: tuple[float, float]) -> tuple[float, float]:
+    """Where the next pass starts seen from the end of the last one (x to the right, y ahead, to the
+    micrometre): the turn's shape up to a rigid motion, so turns alike are planned and timed once."""
+    x, y, h = end
+    c, s = math.cos(h), math.sin(h)
+    rx, ry = start[0] - x, start[1] - y
+    return round(rx * s - ry * c, 6), round(rx * c + ry * s, 6)
+
+
+def _placed(tr: Trajectory, end: tuple[float, float, float]) -> Trajectory:
+    """A trajectory planned from the canonical pass end (origin, heading +y) moved to pose `end`."""
+    phi = end[2] - HALF_PI
+    c, s = math.cos(phi), math.sin(phi)
+    return dataclasses.replace(tr, x=end[0] + c * tr.x - s * tr.y, y=end[1] + s * tr.x + c * tr.y,
+                               heading=tr.heading + phi)
+
+
+def own_path_trajectories(virtual: Trajectory, names: tuple[str, ...], offsets: np.ndarray, own: OwnTurns,
+                          turn_speed: float, cruise: float, accel: float, safety_m: float
+                          ) -> tuple[Trajectory, tuple[Trajectory, ...], tuple[TurnTiming, ...]]:
+    """The virtual trajectory (halted at every U-turn's ends) re-timed, and every robot's trajectory:
+    its parallel curve outside the U-turns, its own path (`own`) through each, started at the time
+    `schedule` gives so that no two robots come closer than `safety_m`. The virtual robot's own turn
+    is stretched to the fleet's turn time (a reference only). Raises InputError when no start times
+    keep the robots apart in some turn."""
+    offset = [offset_trajectory(virtual, n, float(o)) for n, o in zip(names, offsets)]
+    parts: list[list[dict]] = [[] for _ in names]
+    vparts: list[dict] = []
+    timings = []
+    shift, nxt, rnext = 0.0, 0, 0
+    solved: dict[tuple[float, float], tuple[list[Trajectory], object]] = {}
+    for a, b in _turn_runs(virtual):
+        end = (float(virtual.x[a]), float(virtual.y[a]), float(virtual.heading[a]))
+        key = _canonical(end, (float(virtual.x[b]), float(virtual.y[b])))
+        if key not in solved:
+            here = [route_trajectory([Leg("turn", pose, pieces)], turn_speed, cruise, accel, halt=("turn",))
+                    for pose, pieces in own.paths((0.0, 0.0, HALF_PI), (*key, -HALF_PI), offsets)]
+            solved[key] = (here, schedule(here, safety_m))
+        canonical, plan = solved[key]
+        paths = [_placed(tr, end) for tr in canonical]
+        if plan is None:
+            raise InputError(f"{own.name}: in the U-turn at ({end[0]:.1f}, {end[1]:.1f}) a robot's path runs "
+                             "through where another waits: no start times keep them apart")
+        t0 = float(virtual.t[a]) + shift
+        for k, (tr, path, tau) in enumerate(zip(offset, paths, plan.delays_s)):
+            parts[k].append(_slice(tr, rnext, a + 1, shift))
+            if tau > 0:
+                parts[k].append(_hold(tr, a, t0 + tau))
+            parts[k].append(_slice(path, 1, len(path.t), t0 + tau))
+            if tau + path.t[-1] < plan.duration_s - 1e-9:
+                parts[k].append(_hold(path, len(path.t) - 1, t0 + plan.duration_s))
+            last = parts[k][-1]
+            for key in ("x", "y", "heading", "curvature", "segment"):
+                last[key] = last[key].copy()
+                last[key][-1] = getattr(tr, key)[b]
+        formation_s = float(virtual.t[b] - virtual.t[a])
+        stretch = plan.duration_s / formation_s if formation_s > 0 else 1.0
+        vpart = _slice(virtual, nxt, b, shift)
+        inside = np.arange(nxt, b) >= a
+        vpart["t"] = np.where(inside, t0 + (virtual.t[nxt:b] - virtual.t[a]) * stretch, vpart["t"])
+        vpart["speed"] = np.where(inside, virtual.speed[nxt:b] / stretch, vpart["speed"])
+        vparts.append(vpart)
+        timings.append(TurnTiming(t0, plan.duration_s, plan.delays_s))
+        shift += plan.duration_s - formation_s
+        nxt, rnext = b, b + 1
+    vparts.append(_slice(virtual, nxt, len(virtual.t), shift))
+    robots = tuple(_joined(names[k], parts[k] + [_slice(tr, rnext, len(tr.t), shift)]) for k, tr in enumerate(offset))
+    return _joined(virtual.name, vparts), robots, tuple(timings)

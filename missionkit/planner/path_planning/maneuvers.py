@@ -1,0 +1,99 @@
+"""Each robot's own path through a U-turn when the line breaks up (paper §II-D, Fig. 6b, 6c).
+
+`independent`: every robot drives its own continuous-curvature U-turn (loop, flat or shifted, as its
+own gap asks) from the end of its pass to the start of its next one, keeping its place in the line.
+`realign-before`: every robot changes lane onto the fleet's centre line beyond the pass ends, the
+robots take the same tight U-turn one behind another, and change lane back out to their places.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+
+from missionkit.planner.clothoid import Piece, chain, line
+from missionkit.planner.path_planning.connect import lane_change, lane_change_forward
+from missionkit.planner.turns import canonical_turn
+
+OWN_PATH_MANEUVERS = ("independent", "realign-before")
+
+
+def own_uturn(end: tuple[float, float, float], start: tuple[float, float], kappa: float, sigma: float,
+              mode: str) -> tuple[Piece, ...]:
+    """A U-turn from pose `end` to point `start` of a pass driven the opposite way, ending exactly
+    there: the canonical turn (loop, flat or shifted) with a straight before it when it would end
+    past the next pass's start, after it when it ends short of it (the passes are not cut)."""
+    x, y, h = (float(v) for v in end)
+    c, s = math.cos(h), math.sin(h)
+    rx, ry = float(start[0]) - x, float(start[1]) - y
+    J, Y = rx * s - ry * c, rx * c + ry * s
+    return _canonical_uturn(round(J, 9), round(Y, 9), kappa, sigma, mode)
+
+
+@lru_cache(maxsize=4096)
+def _canonical_uturn(J: float, Y: float, kappa: float, sigma: float, mode: str) -> tuple[Piece, ...]:
+    _, pieces, before, after = canonical_turn(abs(J), Y, 1, kappa, sigma, mode)
+    if J < 0:
+        pieces = [Piece(-p.k0, -p.sigma, p.length) for p in pieces]
+    return tuple(line(after) + pieces + line(before))
+
+
+@lru_cache(maxsize=256)
+def _lane_change(offset_m: float, kappa: float, sigma: float) -> tuple[tuple[Piece, ...], float]:
+    return lane_change(offset_m, kappa, sigma), lane_change_forward(offset_m, kappa, sigma)
+
+
+def _left(h: float) -> np.ndarray:
+    return np.array([-math.sin(h), math.cos(h)])
+
+
+def robot_paths(name: str, end: tuple[float, float, float], start: tuple[float, float, float],
+                offsets: np.ndarray, kappa: float, sigma: float, mode: str
+                ) -> list[tuple[tuple[float, float, float], tuple[Piece, ...]]]:
+    """Per robot (at `offsets`, left of the driving direction), its start pose and pieces through the
+    U-turn that the virtual robot would drive from pose `end` to pose `start`, under maneuver `name`.
+    Every robot ends at its own place (its offset, left of the next pass's direction)."""
+    ex, ey, eh = (float(v) for v in end)
+    sx, sy, sh = (float(v) for v in start)
+    out = []
+    if name == "independent":
+        for o in offsets:
+            a = np.array([ex, ey]) + o * _left(eh)
+            b = np.array([sx, sy]) + o * _left(sh)
+            out.append(((float(a[0]), float(a[1]), eh), own_uturn((a[0], a[1], eh), b, kappa, sigma, mode)))
+        return out
+    if name != "realign-before":
+        raise ValueError(f"no own paths for maneuver {name!r}")
+    changes = [(_lane_change(float(-o), kappa, sigma)[0], _lane_change(float(o), kappa, sigma)[0]) for o in offsets]
+    forward = np.array([_lane_change(float(o), kappa, sigma)[1] for o in offsets])
+    run = float(forward.max(initial=0.0))
+    entry = (ex + run * math.cos(eh), ey + run * math.sin(eh), eh)
+    exit_ = (sx - run * math.cos(sh), sy - run * math.sin(sh))
+    column = own_uturn(entry, exit_, kappa, sigma, mode)
+    for o, f, (inward, outward) in zip(offsets, forward, changes):
+        a = np.array([ex, ey]) + o * _left(eh)
+        pieces = inward + tuple(line(run - f)) + column + tuple(line(run - f)) + outward
+        out.append(((float(a[0]), float(a[1]), eh), tuple(p for p in pieces if p.length > 0)))
+    return out
+
+
+def path_end(pose: tuple[float, float, float], pieces: tuple[Piece, ...]) -> np.ndarray:
+    """Where a path of pieces driven from `pose` ends (x, y, heading)."""
+    return chain(list(pieces), *pose)[-1]
+
+
+@dataclass(frozen=True)
+class OwnTurns:
+    """How the robots drive the U-turns on paths of their own: the maneuver (`OWN_PATH_MANEUVERS`),
+    one robot's own curvature limit and sharpness, and the turn mode (auto | loop | flat | shifted)."""
+
+    name: str
+    kappa: float
+    sigma: float
+    mode: str
+
+    def paths(self, end: tuple[float, float, float], start: tuple[float, float, float],
+              offsets: np.ndarray) -> list[tuple[tuple[float, float, float], tuple[Piece, ...]]]:
+        return robot_paths(self.name, end, start, offsets, self.kappa, self.sigma, self.mode)

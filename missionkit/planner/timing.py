@@ -1,0 +1,160 @@
+"""When each robot drives its own path through a U-turn, and how close the robots come.
+
+Every robot waits at rest at its pass end until its start time, drives its own path (rest to rest,
+within its own limits), and waits at its next pass start until the last robot is there; the fleet
+then leaves side by side. Start times are chosen robot after robot (earliest first, trying a few
+orders) so that every pair stays at least the safety distance apart at every instant: collision-free
+by construction, where paths cross a robot waits.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import shapely
+
+from missionkit.planner.trajectory import Trajectory
+
+GRID_S = 0.1
+DELAY_STEPS = 2  # start times are multiples of DELAY_STEPS grid instants
+DELAY_BATCH = 16
+TOLERANCE_M = 5e-3  # the safety distance is held to 5 mm (side by side robots are exactly d apart)
+
+
+@dataclass(frozen=True)
+class Schedule:
+    """Per robot the wait before it sets off (s), and how long the turn takes until the last robot
+    is at rest at its next pass start (s)."""
+
+    delays_s: tuple[float, ...]
+    duration_s: float
+
+
+def _at(traj: Trajectory, times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Positions at `times` (held at the path's ends)."""
+    return np.interp(times, traj.t, traj.x), np.interp(times, traj.t, traj.y)
+
+
+def _closest_between(rx: np.ndarray, ry: np.ndarray, per_interval: bool = False) -> np.ndarray:
+    """Along the last axis, the smallest |r| between consecutive instants, r moving linearly (per
+    interval, or the least of them)."""
+    x0, y0, dx, dy = rx[..., :-1], ry[..., :-1], np.diff(rx, axis=-1), np.diff(ry, axis=-1)
+    dd = dx * dx + dy * dy
+    u = np.clip(-(x0 * dx + y0 * dy) / np.where(dd > 0, dd, 1.0), 0.0, 1.0)
+    dist = np.hypot(x0 + u * dx, y0 + u * dy)
+    return dist if per_interval else dist.min(axis=-1)
+
+
+def _gridded(paths: list[Trajectory]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Every path's positions every GRID_S from its start until it is at rest at its end (padded with
+    the end), and how many instants each takes."""
+    steps = np.array([int(np.ceil((p.t[-1] - p.t[0]) / GRID_S - 1e-9)) for p in paths])
+    u = np.arange(int(steps.max()) + 1) * GRID_S
+    xs = np.array([np.interp(u + p.t[0], p.t, p.x) for p in paths])
+    ys = np.array([np.interp(u + p.t[0], p.t, p.y) for p in paths])
+    return xs, ys, steps
+
+
+def _first_clear(me: int, fixed: list[tuple[int, int]], xs: np.ndarray, ys: np.ndarray, steps: np.ndarray,
+                 safety: float) -> int | None:
+    """The earliest start (grid instants, a multiple of DELAY_STEPS) at which robot `me` keeps `safety`
+    from every robot in `fixed` (robot, start instant) at every instant (moving linearly between
+    grid instants): while it waits at its start, while it drives and once at rest at its end; None if
+    none does (a start once every fixed robot is at rest is as good as any later one)."""
+    if not fixed:
+        return 0
+    who = np.array([k for k, _ in fixed])
+    at = np.array([m for _, m in fixed])
+    busy = int((at + steps[who]).max())
+    last = xs.shape[1] - 1
+    k = np.arange(busy + 2)
+    idx = np.clip(k[None, :] - at[:, None], 0, last)
+    fx, fy = xs[who[:, None], idx], ys[who[:, None], idx]
+    need = safety - TOLERANCE_M
+    waiting = np.minimum.accumulate(_closest_between(fx - xs[me, 0], fy - ys[me, 0], True).min(axis=0))
+    done_at = _closest_between(fx - xs[me, steps[me]], fy - ys[me, steps[me]], True).min(axis=0)
+    done = np.minimum.accumulate(done_at[::-1])[::-1]
+    starts = np.arange(0, busy + DELAY_STEPS + 1, DELAY_STEPS)
+    ok = ((starts == 0) | (waiting[np.clip(starts - 1, 0, len(waiting) - 1)] >= need)) \
+        & (done[np.clip(starts + steps[me], 0, len(done) - 1)] >= need)
+    u = np.arange(steps[me] + 1)
+    mx, my = xs[me, u], ys[me, u]
+    for first in range(0, len(starts), DELAY_BATCH):
+        cand = starts[first:first + DELAY_BATCH][ok[first:first + DELAY_BATCH]]
+        if not len(cand):
+            continue
+        j = np.clip(u[None, None, :] + cand[:, None, None] - at[None, :, None], 0, last)
+        ox, oy = xs[who[None, :, None], j], ys[who[None, :, None], j]
+        clear = (_closest_between(mx - ox, my - oy) >= need).all(axis=1)
+        if clear.any():
+            return int(cand[int(np.argmax(clear))])
+    return None
+
+
+def schedule(paths: list[Trajectory], safety: float) -> Schedule | None:
+    """Start times for robots driving `paths` (rest to rest, each from its own t[0]) that keep every
+    pair `safety` apart: robots placed one after another at their earliest clear start, in the order
+    (longest path first, shortest first, the line's order either way) that ends soonest; None when
+    no order works (a robot's path runs through where another waits)."""
+    n = len(paths)
+    xs, ys, steps = _gridded(paths)
+    lines = np.array([shapely.linestrings(np.column_stack([p.x, p.y])) for p in paths], dtype=object)
+    i, j = np.triu_indices(n, 1)
+    near = np.zeros((n, n), dtype=bool)
+    near[i, j] = near[j, i] = shapely.distance(lines[i], lines[j]) < safety - TOLERANCE_M
+    orders = [list(np.argsort(-steps, kind="stable")), list(np.argsort(steps, kind="stable")),
+              list(range(n)), list(range(n))[::-1]]
+    best: tuple[int, np.ndarray] | None = None
+    for order in orders:
+        if best is not None and best[0] <= steps.max():
+            break
+        starts = np.zeros(n, dtype=int)
+        fixed: list[tuple[int, int]] = []
+        for r in order:
+            m = _first_clear(r, [(k, a) for k, a in fixed if near[r, k]], xs, ys, steps, safety)
+            if m is None or (best is not None and m + steps[r] >= best[0]):
+                break
+            starts[r] = m
+            fixed.append((r, m))
+        else:
+            best = (int((starts + steps).max()), starts)
+    if best is None:
+        return None
+    durations = np.array([p.t[-1] - p.t[0] for p in paths])
+    delays = best[1] * GRID_S
+    return Schedule(tuple(float(v) for v in delays), float(np.max(delays + durations)))
+
+
+@dataclass(frozen=True)
+class Separation:
+    """The closest two robots come: distance (m), plan time (s), where (x, y midway) and which pair."""
+
+    min_m: float
+    t_s: float
+    x: float
+    y: float
+    pair: tuple[str, str]
+
+
+def separation(robots: tuple[Trajectory, ...] | list[Trajectory]) -> Separation | None:
+    """The smallest distance between any two robots at the same plan time, over every sample time of
+    either (positions interpolated between samples); None for a single robot."""
+    best = None
+    for i in range(len(robots)):
+        for j in range(i + 1, len(robots)):
+            a, b = robots[i], robots[j]
+            times = np.union1d(a.t, b.t)
+            ax, ay = _at(a, times)
+            bx, by = _at(b, times)
+            dist = np.hypot(ax - bx, ay - by)
+            k = int(np.argmin(dist))
+            if best is None or dist[k] < best.min_m:
+                best = Separation(float(dist[k]), float(times[k]), float((ax[k] + bx[k]) / 2),
+                                  float((ay[k] + by[k]) / 2), (a.name, b.name))
+    return best
+
+
+def waiting_s(traj: Trajectory) -> float:
+    """Time a robot spends at rest in place (samples that do not move while the clock runs)."""
+    still = (np.hypot(np.diff(traj.x), np.diff(traj.y)) < 1e-9) & (np.diff(traj.t) > 0)
+    return float(np.diff(traj.t)[still].sum()) if len(traj.t) > 1 else 0.0
