@@ -20,6 +20,7 @@ from shapely.geometry import Point, Polygon, box
 import missionkit
 from missionkit.field import field_from_lonlat
 from missionkit.planner.coverage import coverage
+from missionkit.planner.plan import PLANNED_MANEUVERS
 
 PAPER = [("F1", "paper-n4"), ("F2", "paper-n4"), ("F3", "paper-n8"), ("F4", "paper-n8"), ("F5", "paper-n3"), ("F6", "paper-n3")]
 
@@ -74,7 +75,17 @@ def main() -> None:
         ms, fastest, p = measure(field, fleet, args.runs)
         cov = coverage(p.field.polygon, list(p.robots), fleet.vehicle.working_width_m)
         print(f"{field.name:<12} {fleet.n:>2} {field.area_ha:>8.2f} {len(p.cells):>5} {p.pass_count:>6} "
-              f"{p.headland_rounds:>6} {len(p.virtual.x):>8} {cov.field:>8.1%} {cov.overlap:>8.1%} {ms:>10.1f} {fastest:>8.1f}")
+              f"{p.headland_rounds:>6} {len(p.virtual.x):>8} {cov.field:>8.1%} {cov.overlap:>8.1%} {ms:>10.1f} {fastest:>8.1f}",
+              flush=True)
+    print(f"\nplanning time per U-turn strategy, median / fastest ms of {args.runs}")
+    print(f"{'field':<6} {'n':>2} " + " ".join(f"{m:>21}" for m in PLANNED_MANEUVERS))
+    for f, fl in PAPER:
+        field, fleet = missionkit.load_field(f), missionkit.load_fleet(fl)
+        row = []
+        for m in PLANNED_MANEUVERS:
+            ms, fastest, _ = measure(field, fleet.with_plan(maneuver=m), args.runs)
+            row.append(f"{ms:>10.1f} / {fastest:>8.1f}")
+        print(f"{f:<6} {fleet.n:>2} " + " ".join(row), flush=True)
 
 
 if __name__ == "__main__":

@@ -12,13 +12,14 @@ _LAZY = {
     "VirtualRobot": "missionkit.constraints", "table_one": "missionkit.constraints",
     "virtual_robot": "missionkit.constraints", "Field": "missionkit.field", "load_field": "missionkit.field",
     "Fleet": "missionkit.fleet", "load_fleet": "missionkit.fleet", "FleetPlan": "missionkit.planner.plan",
-    "plan": "missionkit.planner.plan",
+    "plan": "missionkit.planner.plan", "compare": "missionkit.compare",
 }
 
 if TYPE_CHECKING:
     from missionkit.constraints import VirtualRobot, table_one, virtual_robot
     from missionkit.field import Field, load_field
     from missionkit.fleet import Fleet, load_fleet
+    from missionkit.compare import compare
     from missionkit.planner.plan import FleetPlan, plan
 
 
@@ -33,6 +34,6 @@ def __getattr__(name: str) -> Any:
 
 __version__ = "0.1.0"
 __all__ = [
-    "Field", "FieldError", "Fleet", "FleetError", "FleetPlan", "InputError", "VirtualRobot",
+    "Field", "FieldError", "compare", "Fleet", "FleetError", "FleetPlan", "InputError", "VirtualRobot",
     "load_field", "load_fleet", "plan", "table_one", "virtual_robot",
 ]

@@ -95,6 +95,46 @@ def cmd_plan(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_compare(args: argparse.Namespace) -> int:
+    from dataclasses import asdict
+
+    from missionkit.compare import compare, shortest
+    from missionkit.field import load_field
+
+    fleet = load_fleet(args.fleet)
+    field = load_field(args.field, crs=args.crs)
+    figs, _ = compare(field, fleet)
+    best = shortest(figs)
+    if args.json:
+        print(json.dumps({"field": field.name, "fleet": fleet.source, "n_robots": fleet.n, "safety_m": fleet.safety_m,
+                          "auto": best, "strategies": [asdict(f) for f in figs]}, indent=2))
+        return 0 if best else EXIT_BAD_INPUT
+    print(f"{field.name}, {fleet.n} robots ({fleet.source}), safety distance {fleet.safety_m:g} m")
+    print(f"{'strategy':<15} {'turns':>5} {'s/turn':>7} {'total s':>8} {'headland m':>10} {'median':>7} "
+          f"{'covered':>8} {'twice':>6} {'headland m/ha':>13} {'min sep m':>9} {'wait s':>7} {'plan ms':>8}")
+    for f in figs:
+        if f.error:
+            print(f"{f.maneuver:<15} not planned: {f.error}")
+            continue
+        print(f"{f.maneuver:<15} {f.turns:>5} {f.turn_s_median:>7.1f} {f.total_s:>8.0f} {f.headland_m:>10.2f} "
+              f"{f.headland_median_m:>7.2f} {f.coverage_field:>8.1%} {f.overlap_field:>6.1%} "
+              f"{f.headland_traffic_m_per_ha:>13.0f} {_sep(f.min_separation_m):>9} {f.waiting_s:>7.0f} {f.plan_ms:>8.0f}")
+    for f in figs:
+        if f.error is None and f.min_separation_at:
+            w = f.min_separation_at
+            print(f"{f.maneuver}: closest {w['m']:.3f} m, {' and '.join(w['robots'])} at {w['t_s']:.1f} s, "
+                  f"{w['lat']:.7f}, {w['lon']:.7f}")
+    if best is None:
+        print(f"missionkit: error: {field.name}: no U-turn strategy plans this field", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    print(f"maneuver: auto picks {best} (the soonest done)")
+    return 0
+
+
+def _sep(m: float | None) -> str:
+    return "-" if m is None else f"{m:.3f}"
+
+
 FORMATS = ("waypoints", "plan", "geojson", "kml")
 
 
@@ -321,6 +361,13 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--headland", type=float, metavar="M", help="headland depth in metres (overrides the fleet file)")
     s.add_argument("--json", action="store_true", help="print summary.json to stdout")
     s.set_defaults(func=cmd_plan)
+
+    s = sub.add_parser("compare", help="plan every U-turn strategy and compare time, headland, traffic and separation")
+    s.add_argument("--field", required=True, help="built-in field id (F1..F6) or a GeoJSON/KML file")
+    s.add_argument("--fleet", required=True, help="fleet file (path, or a shipped name such as paper-n8)")
+    s.add_argument("--crs", help="metric CRS to plan in")
+    s.add_argument("--json", action="store_true", help="print the figures as JSON")
+    s.set_defaults(func=cmd_compare)
 
     s = sub.add_parser("export", help="write each robot's mission for Mission Planner, QGroundControl, GIS and Google Earth")
     s.add_argument("--field", required=True, help="built-in field id (F1..F6) or a GeoJSON/KML file")

@@ -6,8 +6,10 @@ from shapely.geometry import mapping
 from shapely.geometry.base import BaseGeometry
 import shapely
 
+from missionkit.compare import closest_approach, u_turn_durations_s
 from missionkit.planner.coverage import Coverage, coverage
-from missionkit.planner.plan import FleetPlan, true_azimuth
+from missionkit.planner.timing import waiting_s
+from missionkit.planner.plan import FleetPlan, plan_duration_s, true_azimuth
 from missionkit.planner.trajectory import SEGMENT_KINDS, Trajectory
 
 
@@ -54,7 +56,12 @@ def summary(plan: FleetPlan) -> dict:
         "worked_by_kind_ha": {k: round(v / 1e4, 4) for k, v in sorted(cov.by_kind_m2.items())},
         "time_by_kind_s": time_by_kind(plan.virtual),
         "min_separation_m": None if plan.fleet.n < 2 else round(cov.min_separation_m, 4),
+        "min_separation_at": closest_approach(plan),
+        "safety_m": plan.fleet.safety_m,
+        "u_turn_s_median": _r(float(np.median(u_turn_durations_s(plan))) if u_turn_durations_s(plan) else None, 2),
+        "waiting_s": {r.name: round(waiting_s(r), 2) for r in plan.robots},
         "duration_s": round(plan.virtual.duration_s, 2),
+        "fleet_done_s": round(plan_duration_s(plan), 2),
         "cruise_speed_m_s": vr.cruise_speed_m_s,
         "turn_speed_m_s": _r(dyn.turn_speed_m_s),
         "sharpness": {
@@ -181,6 +188,9 @@ def human_summary(plan: FleetPlan, s: dict | None = None) -> str:
         f"headland: {s['headland_rounds']} round(s) of {s['headland_round_width_m']:g} m after the mainland",
         f"coverage: {100 * s['coverage_field']:.1f} % of the field, {100 * s['overlap_field']:.1f} % worked twice, "
         f"{s['duration_s'] / 60:.1f} min",
+        f"U-turns: {s['maneuver']}" + (f", {s['u_turn_s_median']:.1f} s each (median)" if s["u_turn_s_median"] else "")
+        + (f"; robots never closer than {s['min_separation_m']:.2f} m (safety {s['safety_m']:g} m)"
+           if s["min_separation_m"] is not None else ""),
         f"virtual robot: steer ≤ {plan.robot.max_steer_deg:.2f}°, cruise {plan.robot.cruise_speed_m_s:.2f} m/s, "
         f"turns at {s['turn_speed_m_s']:.2f} m/s, clothoid g {s['sharpness']['used_1_m2']:.4f} 1/m² "
         f"(paper eq. 20: {s['sharpness']['paper_eq20_at_vmax_1_m2']:.4f})",

@@ -83,6 +83,34 @@ def test_plan_writes_summary_and_geojson(capsys, tmp_path):
 
 
 
+def test_compare_prints_every_strategy_and_the_pick_of_auto(capsys):
+    code, out, _ = run(capsys, "compare", "--field", "F6", "--fleet", "paper-n3")
+    assert code == 0
+    lines = out.splitlines()
+    for m in ("formation", "realign-during", "realign-before", "independent"):
+        row = next(line for line in lines if line.startswith(m + " "))
+        assert len(row.split()) == 12, row
+    assert "maneuver: auto picks" in out and "closest" in out
+    code, out, _ = run(capsys, "compare", "--field", "F6", "--fleet", "paper-n3", "--json")
+    data = json.loads(out)
+    figs = {f["maneuver"]: f for f in data["strategies"]}
+    assert data["auto"] == min(figs.values(), key=lambda f: f["total_s"])["maneuver"]
+    assert all(f["min_separation_m"] >= data["safety_m"] - 0.01 for f in figs.values())
+    assert all(f["min_separation_at"]["lat"] and f["headland_m"] > 0 for f in figs.values())
+
+
+def test_plan_summary_says_how_close_the_robots_come_and_how_long_they_wait(capsys, tmp_path):
+    fleet = tmp_path / "fleet.yaml"
+    fleet.write_text((missions_dir() / "fleets" / "paper-n3.yaml").read_text().replace(
+        "maneuver: formation", "maneuver: independent"))
+    code, out, _ = run(capsys, "plan", "--field", "F5", "--fleet", str(fleet), "--out", str(tmp_path / "out"))
+    assert code == 0 and "U-turns: independent" in out
+    s = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert s["maneuver"] == "independent" and s["safety_m"] == 1.0
+    assert s["min_separation_m"] >= 0.99 and s["min_separation_at"]["m"] == pytest.approx(s["min_separation_m"], abs=1e-3)
+    assert max(s["waiting_s"].values()) > 0 and s["u_turn_s_median"] > 0
+
+
 @pytest.mark.parametrize(
     "argv, needle",
     [
