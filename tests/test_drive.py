@@ -401,6 +401,15 @@ def test_guided_drive_through_fishtails_backs_up_at_every_cusp_and_keeps_the_for
         assert gap.max() < 0.3, (r.name, gap.max())
 
 
+def test_guided_drive_of_independent_turns_waits_where_the_plan_waits_and_keeps_the_robots_apart():
+    """A 60 m x 30 m field for paper-n3 turning independently: at every U-turn the robots stop at their
+    pass ends, set off at the times the plan gives (the inner robot's loop crosses the others' turns),
+    wait at their next pass starts and leave together; GUIDED follows the waits on the fleet clock."""
+    p = plan(metric_field(rectangle(60.0, 30.0, 30.0)), local_fleet().with_plan(maneuver="independent"))
+    assert len(p.turn_timings) >= 2 and max(max(t.delays_s) for t in p.turn_timings) > 0
+    guided_in_formation(p)
+
+
 def test_guided_drive_of_turns_realigned_during_them_keeps_every_robot_on_its_own_turn():
     """A 60 m x 30 m field for paper-n3 realigned during its U-turns: in every turn the robots drive one
     behind another, each its own tight turn, and come out side by side, swapped; GUIDED keeps each on

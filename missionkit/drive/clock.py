@@ -11,7 +11,8 @@ robot i has reached; sᵢ: its arc length), commanding the next dt seconds:
 3. T advances by dt, but not beyond `min τᵢ + max_lead_s`, nor beyond the plan time at which any
    robot would be more than `max_lead_m` metres behind its plan (when given), nor past the plan's
    end, and never backwards: the clock waits for the slowest robot. Counted in metres, the wait
-   lets a slow robot (in the inside of a turn) lag a little longer than a fast one.
+   lets a slow robot (in the inside of a turn) lag a little longer than a fast one. A robot within
+   `WAIT_REACH_M` of where its plan holds it at rest (waiting for another in a U-turn) is on time.
 """
 from __future__ import annotations
 
@@ -21,6 +22,9 @@ from typing import Sequence
 import numpy as np
 
 from missionkit.drive.progress import PathIndex, Progress, plan_time_at, s_at_time, speed_at_time
+
+
+WAIT_REACH_M = 0.3  # a robot this close to where its plan waits at rest is on time, however long the wait
 
 
 @dataclass(frozen=True)
@@ -91,6 +95,8 @@ def step(state: ClockState, progresses: Sequence[Progress], dt: float, limits: C
     t = state.t
     planned = np.array([speed_at_time(p, t + limits.response_s) for p in paths])
     lag_m = np.array([s_at_time(p, t) for p in paths]) - s
+    waits = (np.abs(lag_m) < WAIT_REACH_M) & (np.array([speed_at_time(p, t) for p in paths]) == 0.0)
+    tau = np.where(waits, np.maximum(tau, t), tau)
     done = np.array([p.s >= path.length_m for p, path in zip(progresses, paths)])
     target = np.where(done, 0.0, planned + limits.gain_1_s * lag_m)
     last = np.asarray(state.commands, dtype=float)
