@@ -343,3 +343,40 @@ def test_tangent_and_steering_never_read_across_a_cusp():
     on_reverse = locate(p, 8.0, 0.0, Progress(12.0, 0.0, 0.0, "pass", 1, 12.0), 1.0)
     assert turn_rate(p, on_reverse, 0.0, 1.0) == pytest.approx(0.0, abs=1e-9)
     assert turn_rate(p, on_reverse, 0.1, 1.0) < 0
+
+
+@pytest.fixture(scope="module")
+def independent():
+    p = plan(load_field("F5"), shipped_fleet("paper-n3").with_plan(maneuver="independent"))
+    return p, tuple(path_index(t) for t in p.robots)
+
+
+def test_the_clock_runs_through_the_waits_of_independent_turns(independent):
+    """Robots that drive their commands exactly: the clock passes every U-turn's waits (a robot standing
+    still while its plan stands still is on time) and keeps the plan's pace, as tight as drive holds it."""
+    p, paths = independent
+    lim = ClockLimits((3.5,) * 3, (1.0,) * 3, gain_1_s=1.0, max_lead_s=0.5, max_lead_m=0.15)
+    first_turns = [t for t in p.turn_timings if t.t_s + t.duration_s < 400.0]
+    assert len(first_turns) >= 3 and max(max(t.delays_s) for t in first_turns) > 0
+    last = None
+    for last, _, _ in simulate(p, paths, [3.5] * 3, 2600, lim=lim):
+        pass
+    assert last.t > max(t.t_s + t.duration_s for t in first_turns)
+    assert last.t > 0.85 * 2600 * 0.2  # 0.90 measured: the stops and starts at every turn cost a step's lag each
+
+
+def test_a_robot_settled_near_where_its_plan_waits_is_on_time(independent):
+    """Rover stops a few decimetres off where it was told to: while the plan holds a robot at rest, the
+    robot within a metre of that point holds neither the clock nor the others."""
+    p, paths = independent
+    k, timing = next((k, t) for t in p.turn_timings for k, d in enumerate(t.delays_s) if d > 1.0)
+    t = timing.t_s + 0.5 * timing.delays_s[k]
+    here = [at_time(q, t) for q in paths]
+    here[k] = at(paths[k], s_at_time(paths[k], t) - 0.6)
+    state = ClockState(t, tuple(planned(paths, t)))
+    lim = ClockLimits((3.5,) * 3, (1.0,) * 3, max_lead_s=0.5, max_lead_m=0.15)
+    on_the_spot, _ = step(state, [at_time(q, t) for q in paths], 0.2, lim, paths)
+    short, cmds = step(state, here, 0.2, lim, paths)
+    assert short.t == pytest.approx(on_the_spot.t) and short.t > t
+    others = [i for i in range(3) if i != k]
+    assert [cmds[i].speed_m_s for i in others] == pytest.approx(planned(paths, t)[others].tolist(), abs=1e-6)

@@ -12,10 +12,12 @@ robot i has reached; sᵢ: its arc length), commanding the next dt seconds:
    robot would be more than `max_lead_m` metres behind its plan (when given), nor past the plan's
    end, and never backwards: the clock waits for the slowest robot. Counted in metres, the wait
    lets a slow robot (in the inside of a turn) lag a little longer than a fast one. A robot within
-   `WAIT_REACH_M` of where its plan holds it at rest (waiting for another in a U-turn) is on time.
+   `WAIT_REACH_M` of where its plan holds it at rest (waiting for another in a U-turn) is on time
+   (Rover's position controller settles it a few decimetres off where it was told to stop).
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Sequence
 
@@ -24,7 +26,7 @@ import numpy as np
 from missionkit.drive.progress import PathIndex, Progress, plan_time_at, s_at_time, speed_at_time
 
 
-WAIT_REACH_M = 0.3  # a robot this close to where its plan waits at rest is on time, however long the wait
+WAIT_REACH_M = 1.0  # a robot this close to where its plan waits at rest is on time, however long the wait
 
 
 @dataclass(frozen=True)
@@ -106,6 +108,7 @@ def step(state: ClockState, progresses: Sequence[Progress], dt: float, limits: C
     commands = tuple(Command(float(v), float(vp), float(tau_i - t)) for v, vp, tau_i in zip(speed, planned, tau))
     cap = float(tau.min()) + limits.max_lead_s
     if limits.max_lead_m is not None:
-        cap = min(cap, min(plan_time_at(p, pr.s + limits.max_lead_m) for p, pr in zip(paths, progresses)))
+        cap = min(cap, min((plan_time_at(p, pr.s + limits.max_lead_m)
+                            for p, pr, w in zip(paths, progresses, waits) if not w), default=math.inf))
     t_next = max(t, min(t + dt, cap, end_t))
     return ClockState(t=t_next, commands=tuple(float(v) for v in speed)), commands
