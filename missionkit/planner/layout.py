@@ -11,12 +11,12 @@ import shapely
 from shapely.geometry.base import BaseGeometry
 
 from missionkit.errors import InputError
-from missionkit.planner.clothoid import Piece, chain, sample_pieces
+from missionkit.planner.clothoid import chain, sample_pieces
 from missionkit.planner.distance import boundary_distance
 from missionkit.planner.direction import Direction
 from missionkit.planner.formation import TurnDynamics
 from missionkit.planner.passes import Passes, plan_passes
-from missionkit.planner.path_planning.maneuvers import OwnTurns
+from missionkit.planner.path_planning.maneuvers import OwnTurns, canonical_gap, canonical_samples, placed
 from missionkit.planner.patterns import boustrophedon, racetrack
 from missionkit.planner.turns import Turn, TurnInfeasible, plan_turn, u_turn_width
 
@@ -152,24 +152,20 @@ def _robot_points(turns: tuple[Turn, ...], offsets: np.ndarray, ds: float, rigid
 
 def _own_points(turns: tuple[Turn, ...], offsets: np.ndarray, ds: float,
                 own: OwnTurns) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Samples of every robot's own path through each turn (`own.paths` between the turn's ends)."""
-    pieces, poses, owner = [], [], []
+    """Samples of every robot's own path through each turn (`own.paths` between the turn's ends),
+    planned once per turn shape and moved into place."""
+    xs, ys, owner = [], [], []
     for j, turn in enumerate(turns):
         if not turn.pieces:
             continue
         end = chain(list(turn.pieces), *turn.start)[-1]
-        for pose, path in own.paths(turn.start, (float(end[0]), float(end[1]), float(end[2])), offsets):
-            chained = chain(list(path), *pose)
-            pieces += list(path)
-            poses.append(chained[:-1])
-            owner += [j] * len(path)
-            poses.append(chained[-1:])
-            pieces.append(Piece(0.0, 0.0, 0.0))
-            owner.append(j)
-    if not pieces:
+        cx, cy = canonical_samples(own, canonical_gap(turn.start, (float(end[0]), float(end[1]))),
+                                   tuple(float(o) for o in offsets), ds)
+        px, py = placed(cx, cy, turn.start)
+        xs.append(px), ys.append(py), owner.append(np.full(len(px), j))
+    if not xs:
         return np.zeros(0), np.zeros(0), np.zeros(0, int)
-    smp = sample_pieces(pieces[:-1], np.vstack(poses), ds)
-    return smp["x"], smp["y"], np.asarray(owner)[smp["piece"]]
+    return np.concatenate(xs), np.concatenate(ys), np.concatenate(owner)
 
 
 def turn_slacks(inner: BaseGeometry, turns: tuple[Turn, ...], offsets: np.ndarray, ds: float = CHECK_DS_M,

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from missionkit.errors import InputError
-from missionkit.planner.path_planning.maneuvers import OwnTurns
+from missionkit.planner.path_planning.maneuvers import OwnTurns, canonical_gap, placed
 from missionkit.planner.sampling import Leg, route_trajectory
 from missionkit.planner.timing import schedule
 from missionkit.planner.formation import offset_trajectory
@@ -58,21 +58,10 @@ def _joined(name: str, parts: list[dict[str, np.ndarray]]) -> Trajectory:
     return Trajectory(name=name, reverse=rev if rev.any() else None, **cat)
 
 
-def _canonical(end: tuple[float, float, float], start: tuple[float, float]) -> tuple[float, float]:
-    """Where the next pass starts seen from the end of the last one (x to the right, y ahead, to the
-    micrometre): the turn's shape up to a rigid motion, so turns alike are planned and timed once."""
-    x, y, h = end
-    c, s = math.cos(h), math.sin(h)
-    rx, ry = start[0] - x, start[1] - y
-    return round(rx * s - ry * c, 6), round(rx * c + ry * s, 6)
-
-
 def _placed(tr: Trajectory, end: tuple[float, float, float]) -> Trajectory:
     """A trajectory planned from the canonical pass end (origin, heading +y) moved to pose `end`."""
-    phi = end[2] - HALF_PI
-    c, s = math.cos(phi), math.sin(phi)
-    return dataclasses.replace(tr, x=end[0] + c * tr.x - s * tr.y, y=end[1] + s * tr.x + c * tr.y,
-                               heading=tr.heading + phi)
+    x, y = placed(tr.x, tr.y, end)
+    return dataclasses.replace(tr, x=x, y=y, heading=tr.heading + end[2] - HALF_PI)
 
 
 def own_path_trajectories(virtual: Trajectory, names: tuple[str, ...], offsets: np.ndarray, own: OwnTurns,
@@ -91,7 +80,7 @@ def own_path_trajectories(virtual: Trajectory, names: tuple[str, ...], offsets: 
     solved: dict[tuple[float, float], tuple[list[Trajectory], object]] = {}
     for a, b in _turn_runs(virtual):
         end = (float(virtual.x[a]), float(virtual.y[a]), float(virtual.heading[a]))
-        key = _canonical(end, (float(virtual.x[b]), float(virtual.y[b])))
+        key = canonical_gap(end, (float(virtual.x[b]), float(virtual.y[b])))
         if key not in solved:
             here = [route_trajectory([Leg("turn", pose, pieces)], turn_speed, cruise, accel, halt=("turn",))
                     for pose, pieces in own.paths((0.0, 0.0, HALF_PI), (*key, -HALF_PI), offsets)]

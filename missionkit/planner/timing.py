@@ -94,16 +94,16 @@ def _first_clear(me: int, fixed: list[tuple[int, int]], xs: np.ndarray, ys: np.n
 def schedule(paths: list[Trajectory], safety: float) -> Schedule | None:
     """Start times for robots driving `paths` (rest to rest, each from its own t[0]) that keep every
     pair `safety` apart: robots placed one after another at their earliest clear start, in the order
-    (longest path first, shortest first, the line's order either way) that ends soonest; None when
-    no order works (a robot's path runs through where another waits)."""
+    (longest path first, or the line's order) that ends soonest; None when neither works (a robot's
+    path runs through where another waits). Shortest first and the line's order reversed were tried
+    too and never ended a turn on F1-F6 more than 0.1 % of the field's time sooner."""
     n = len(paths)
     xs, ys, steps = _gridded(paths)
     lines = np.array([shapely.linestrings(np.column_stack([p.x, p.y])) for p in paths], dtype=object)
     i, j = np.triu_indices(n, 1)
     near = np.zeros((n, n), dtype=bool)
     near[i, j] = near[j, i] = shapely.distance(lines[i], lines[j]) < safety - TOLERANCE_M
-    orders = [list(np.argsort(-steps, kind="stable")), list(np.argsort(steps, kind="stable")),
-              list(range(n)), list(range(n))[::-1]]
+    orders = [list(np.argsort(-steps, kind="stable")), list(range(n))]
     best: tuple[int, np.ndarray] | None = None
     for order in orders:
         if best is not None and best[0] <= steps.max():

@@ -13,7 +13,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from missionkit.planner.clothoid import Piece, chain, line
+from missionkit.planner.clothoid import Piece, chain, line, sample_pieces
 from missionkit.planner.path_planning.connect import lane_change, lane_change_forward
 from missionkit.planner.turns import canonical_turn
 
@@ -77,6 +77,33 @@ def robot_paths(name: str, end: tuple[float, float, float], start: tuple[float, 
         pieces = inward + tuple(line(run - f)) + column + tuple(line(run - f)) + outward
         out.append(((float(a[0]), float(a[1]), eh), tuple(p for p in pieces if p.length > 0)))
     return out
+
+
+def canonical_gap(end: tuple[float, float, float], start: tuple[float, float]) -> tuple[float, float]:
+    """Where the next pass starts seen from the end of the last one (x to the right, y ahead, to the
+    micrometre): a U-turn's shape up to a rigid motion, so turns alike are planned once."""
+    x, y, h = end
+    c, s = math.cos(h), math.sin(h)
+    rx, ry = start[0] - x, start[1] - y
+    return round(rx * s - ry * c, 6), round(rx * c + ry * s, 6)
+
+
+def placed(x: np.ndarray, y: np.ndarray, end: tuple[float, float, float]) -> tuple[np.ndarray, np.ndarray]:
+    """Points given from the canonical pass end (origin, heading +y) moved to pose `end`."""
+    phi = end[2] - math.pi / 2
+    c, s = math.cos(phi), math.sin(phi)
+    return end[0] + c * x - s * y, end[1] + s * x + c * y
+
+
+@lru_cache(maxsize=1024)
+def canonical_samples(own: OwnTurns, gap: tuple[float, float], offsets: tuple[float, ...],
+                      ds: float) -> tuple[np.ndarray, np.ndarray]:
+    """Every robot's own path through the canonical U-turn with this gap, sampled every `ds`."""
+    xs, ys = [], []
+    for pose, path in own.paths((0.0, 0.0, math.pi / 2), (*gap, -math.pi / 2), np.asarray(offsets)):
+        smp = sample_pieces(list(path), chain(list(path), *pose), ds)
+        xs.append(smp["x"]), ys.append(smp["y"])
+    return np.concatenate(xs), np.concatenate(ys)
 
 
 def path_end(pose: tuple[float, float, float], pieces: tuple[Piece, ...]) -> np.ndarray:
