@@ -431,7 +431,8 @@ def build_parser() -> argparse.ArgumentParser:
                         "turn-rate (Rover's steering-rate controller); see README \"Driving the fleet\"")
     s.add_argument("--rate", type=float, default=10.0, help="control steps a vehicle second (default 10)")
     s.add_argument("--formation-limit", type=_limit("formation"), metavar="M|off",
-                   help="stop every robot when a formation error passes M metres (default d/2)")
+                   help="stop every robot when a formation error passes M metres (default d/2; d for the maneuvers "
+                        "independent and realign-before, whose robots turn on paths of their own)")
     s.add_argument("--separation-limit", type=_limit("separation"), metavar="M|off",
                    help="stop every robot when two come closer than M metres (default d/2)")
     s.add_argument("--stop-after", type=float, metavar="S", help="stop the fleet after S vehicle seconds")

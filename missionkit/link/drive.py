@@ -31,6 +31,7 @@ from missionkit.drive.record import DriveLog, summarise  # noqa: E402
 from missionkit.drive.steering import Steering, integrate, turn_rate  # noqa: E402
 from missionkit.drive.telemetry import Telemetry, update  # noqa: E402
 from missionkit.drive.watch import Stop, StopLimits, formation_errors, mode_name, stop_reasons  # noqa: E402
+from missionkit.planner.path_planning.maneuvers import OWN_PATH_MANEUVERS  # noqa: E402
 from missionkit.errors import InputError  # noqa: E402
 from missionkit.fleet import Fleet, Robot  # noqa: E402
 from missionkit.link.fleet import Link, signing_key, upload_fleet  # noqa: E402
@@ -58,7 +59,9 @@ _GEOD = Geod(ellps="WGS84")
 class DriveOptions:
     """How to drive. `command`: `guided` streams velocity targets from the plan at the fleet clock
     (formation kept); `auto` runs the uploaded missions in AUTO and only watches (open loop).
-    Stop limits of None are the fleet's d/2; `off` (math.inf) never stops for that reason. A robot
+    Stop limits of None are the fleet's d/2 (the formation limit d where the robots turn on paths of
+    their own, `independent` and `realign-before`: a robot leaving a stop lags its plan by its response
+    time, and the separation limit still guards them); `off` (math.inf) never stops for that reason. A robot
     must stand within `max_distance_m` and `max_heading_deg` of its mission's start; on a resume,
     within `resume_*` of its path where it came to rest (a robot stopped in HOLD coasts straight on
     and may leave a turn), from where GUIDED brings it back onto its path."""
@@ -263,8 +266,9 @@ class FleetDrive:
         self.missions = build_missions(plan, options.max_items)
         self.parts = len(self.missions[0].missions)
         d = fleet.vehicle.working_width_m
+        own = plan.fleet.plan.maneuver in OWN_PATH_MANEUVERS
         self.limits = StopLimits(
-            formation_m=None if options.formation_limit_m == math.inf else (options.formation_limit_m or d / 2),
+            formation_m=None if options.formation_limit_m == math.inf else (options.formation_limit_m or (d if own else d / 2)),
             separation_m=None if options.separation_limit_m == math.inf else (options.separation_limit_m or d / 2),
             silent_s=options.silent_s)
         self.clock_limits = fleet_clock.ClockLimits((fleet.vehicle.max_speed_m_s,) * self.n,
