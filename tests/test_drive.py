@@ -15,6 +15,7 @@ import pytest
 from pymavlink import mavutil
 
 from conftest import free_port, metric_field, rectangle, shipped_fleet
+from missionkit.errors import InputError
 from missionkit.cli import main
 from missionkit.drive.record import read_csv
 from missionkit.fleet import Fleet, Robot
@@ -372,18 +373,20 @@ def test_drive_fails_before_moving_when_a_robot_does_not_answer():
     assert armed == [False, False]
 
 
-def guided_in_formation(p):
-    """Drive the plan in GUIDED to the end; every robot completes, within 0.5 m of its planned place
-    on the fleet clock, never closer to another than the planned 1 m less 0.3 m or less the two
-    robots' worst formation errors (robots realigned in a turn follow one another exactly 1 m apart,
-    so a lag closes the gap one for one), in less than 1.4 times the plan's time."""
+def guided_in_formation(p, formation_m: float = 0.5, separation_m: float | None = None):
+    """Drive the plan in GUIDED to the end; every robot completes, within `formation_m` of its planned
+    place on the fleet clock, never closer to another than `separation_m` (default the planned 1 m
+    less 0.3 m or less the two robots' worst formation errors: robots realigned in a turn follow one
+    another exactly 1 m apart, so a lag closes the gap one for one), in less than 1.4 times the
+    plan's time."""
     with autopilots_for(p) as (p, vehicles):
         out = drive(p, DriveOptions(command="guided", steer=STEER))
     assert out.result == "completed", out.reason
     s = out.summary
     assert all(r["completed"] for r in s["robots"])
-    assert s["formation_error_m"]["max"] < 0.5, s
-    assert s["min_separation_m"] > 1.0 - max(0.3, 2 * s["formation_error_m"]["max"]), s
+    assert s["formation_error_m"]["max"] < formation_m, s
+    floor = 1.0 - max(0.3, 2 * s["formation_error_m"]["max"]) if separation_m is None else separation_m
+    assert s["min_separation_m"] > floor, s
     assert s["duration_s"] < 1.4 * s["planned_duration_s"], s
     return out
 
@@ -410,14 +413,14 @@ def test_guided_drive_of_independent_turns_waits_where_the_plan_waits_and_keeps_
     1 m safety distance."""
     p = plan(metric_field(rectangle(60.0, 30.0, 30.0)), local_fleet().with_plan(maneuver="independent"))
     assert len(p.turn_timings) >= 2 and max(max(t.delays_s) for t in p.turn_timings) > 0
-    with autopilots_for(p) as (p, vehicles):
-        out = drive(p, DriveOptions(command="guided", steer=STEER))
-    assert out.result == "completed", out.reason
-    s = out.summary
-    assert all(r["completed"] for r in s["robots"])
-    assert s["formation_error_m"]["max"] < 1.0, s
-    assert s["min_separation_m"] > 0.7, s
-    assert s["duration_s"] < 1.4 * s["planned_duration_s"], s
+    guided_in_formation(p, formation_m=1.0, separation_m=0.7)
+
+
+@pytest.mark.parametrize("maneuver", ["independent", "realign-before"])
+def test_turns_timed_apart_are_not_driven_in_auto_which_has_no_clock(maneuver):
+    p = plan(metric_field(rectangle(60.0, 30.0, 30.0)), local_fleet().with_plan(maneuver=maneuver))
+    with pytest.raises(InputError, match="--command auto: maneuver .* drive it in guided"):
+        drive(p, DriveOptions(command="auto"))
 
 
 def test_guided_drive_of_turns_realigned_during_them_keeps_every_robot_on_its_own_turn():

@@ -870,6 +870,10 @@ class FleetDrive:
 def drive(plan, options: DriveOptions = DriveOptions(), resume: DriveState | None = None,
           status: Status | None = None, say: Callable[[str], None] | None = None) -> DriveResult:
     """Drive `plan`'s fleet on its vehicles (the fleet file's connections) and report how it went."""
+    if options.command == "auto" and plan.fleet.plan.maneuver in OWN_PATH_MANEUVERS:
+        raise InputError(f"--command auto: maneuver {plan.fleet.plan.maneuver} times each robot's own U-turn so that "
+                         "no two come too close, and an AUTO mission has no fleet clock to keep those times; "
+                         "drive it in guided")
     if resume is not None:
         unknown = sorted(set(resume.reached_m) - {r.name for r in plan.fleet.robots})
         if unknown:
