@@ -252,6 +252,38 @@ def test_crossing_paths_are_timed_apart_and_a_path_through_a_waiting_robot_is_re
     assert schedule([a, go(10.0, 1.0, -math.pi / 2, 2.0)], 2.0) is None
 
 
+def test_a_turn_like_one_already_timed_keeps_its_start_times_only_where_they_stay_clear():
+    """Start times of a turn already timed are kept for a turn whose paths take as long (one amount
+    more for every robot), or its mirror image (robots in reverse order), when they keep the robots
+    apart; a hint that would bring them too close is not taken, and the search times them apart."""
+    from missionkit.planner.clothoid import Piece
+    from missionkit.planner.sampling import Leg, route_trajectory
+    from missionkit.planner.timing import GRID_S, Schedule
+    go = lambda x, y, h, length: route_trajectory([Leg("turn", (x, y, h), (Piece(0.0, 0.0, length),))],  # noqa: E731
+                                                  1.0, 1.0, 1.0, halt=("turn",))
+
+    def apart(paths, timed):
+        moved = [dataclasses.replace(p, t=p.t + tau) for p, tau in zip(paths, timed.delays_s)]
+        return separation(moved).min_m
+
+    a, b = go(0.0, 0.0, 0.0, 20.0), go(10.0, -10.0, math.pi / 2, 26.0)
+    searched = schedule([a, b], 2.0)
+    longer = [go(0.0, 0.0, 0.0, 23.0), go(10.0, -10.0, math.pi / 2, 29.0)]
+    kept = schedule(longer, 2.0, (searched,))
+    assert kept.delays_s == searched.delays_s and apart(longer, kept) >= 2.0 - 0.01
+    mirrored = schedule([b, a], 2.0, (searched,))
+    assert mirrored.delays_s == searched.delays_s[::-1] and apart([b, a], mirrored) >= 2.0 - 0.01
+    together = Schedule((0.0, 0.0), searched.duration_s, searched.steps)
+    assert apart([a, b], together) < 1.0
+    assert schedule([a, b], 2.0, (together,)).delays_s == searched.delays_s
+    late = Schedule((0.0, 4.0), searched.duration_s + 4.0, searched.steps)
+    sooner = schedule([b, a], 2.0, (late,))
+    wait = sooner.delays_s[0]
+    assert sooner.delays_s[1] == 0.0 and 0 < wait < 4.0 and apart([b, a], sooner) >= 2.0 - 0.01
+    early = Schedule((wait - 2 * GRID_S, 0.0), sooner.duration_s, sooner.steps)
+    assert apart([b, a], early) < 2.0 - 0.01
+
+
 def test_compare_figures_are_those_of_the_plans_and_auto_picks_the_soonest_done():
     """`compare` on F5 with paper-n3: each strategy's figures are measured on its own plan (time to the
     last robot done, deepest headland, coverage, closest approach) and `maneuver: auto` plans the

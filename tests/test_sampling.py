@@ -37,3 +37,22 @@ def test_a_route_driven_backwards_is_the_same_curve(turn, a, b, h):
     assert gap.max() < 0.03  # every backwards sample lies on the forward curve (samples 5 cm apart)
     assert math.isclose(np.abs(bk).max(), np.abs(k).max(), rel_tol=1e-9)
     assert math.isclose(bk[np.argmax(np.abs(bk))], -k[np.argmax(np.abs(k))], rel_tol=1e-9)
+
+
+@settings(max_examples=25, deadline=None)
+@given(turns=st.lists(st.tuples(st.floats(-3.0, 3.0).filter(lambda a: abs(a) > 0.05), st.floats(0.0, 25.0),
+                                st.floats(0.0, 25.0), st.floats(-math.pi, math.pi)), min_size=1, max_size=6))
+def test_many_short_paths_sampled_at_once_are_each_as_sampled_alone(turns):
+    """rest_to_rest samples every leg as a lone leg that starts and ends at rest, from time 0: the
+    same samples, speeds and time stamps as route_trajectory gives each on its own."""
+    from missionkit.planner.sampling import rest_to_rest, route_trajectory
+    legs = [Leg("turn", (3.0 * k, -2.0 * k, h), tuple(line(a) + cc_turn(turn, 0.25, 0.05) + line(b)))
+            for k, (turn, a, b, h) in enumerate(turns)]
+    together = rest_to_rest(legs, 0.8, 2.0, 0.5)
+    assert len(together) == len(legs)
+    for leg, got in zip(legs, together):
+        alone = route_trajectory([leg], 0.8, 2.0, 0.5, halt=("turn",))
+        assert len(got.t) == len(alone.t) and got.speed[0] == 0.0 == got.speed[-1]
+        for field in ("x", "y", "heading", "curvature", "speed", "t"):
+            np.testing.assert_allclose(getattr(got, field), getattr(alone, field), atol=1e-9, err_msg=field)
+        np.testing.assert_allclose((got.x[-1], got.y[-1]), leg.end[:2], atol=1e-9)

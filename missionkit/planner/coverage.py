@@ -13,6 +13,7 @@ from missionkit.planner.timing import separation
 from missionkit.planner.trajectory import SEGMENT_KINDS, WORKED_KINDS, Trajectory
 
 _WORKED = np.array([SEGMENT_KINDS.index(k) for k in WORKED_KINDS])
+OVERLAP_M = 1e-6  # swaths reach this much past half the working width: neighbours overlap, never nearly touch
 
 
 @dataclass(frozen=True)
@@ -42,13 +43,17 @@ def worked_runs(traj: Trajectory) -> list[tuple[str, np.ndarray]]:
 
 
 def swaths(trajs: list[Trajectory], width_m: float) -> list[tuple[str, BaseGeometry]]:
-    """Each worked run buffered by half the working width, square-ended."""
-    out = []
-    for t in trajs:
-        for kind, pts in worked_runs(t):
-            if len(pts) >= 2:
-                out.append((kind, shapely.buffer(shapely.linestrings(pts), width_m / 2, cap_style="flat", quad_segs=2)))
-    return out
+    """Each worked run buffered by half the working width (and OVERLAP_M), square-ended. Side by
+    side, neighbours' swath edges would otherwise lie within rounding of each other, which sends
+    GEOS's union to its slow robust fallback (4-5x slower); the areas grow by 1e-6 m² per metre of
+    edge."""
+    runs = [(kind, pts) for t in trajs for kind, pts in worked_runs(t) if len(pts) >= 2]
+    if not runs:
+        return []
+    lines = shapely.linestrings(np.concatenate([pts for _, pts in runs]),
+                                indices=np.repeat(np.arange(len(runs)), [len(pts) for _, pts in runs]))
+    buffered = shapely.buffer(lines, width_m / 2 + OVERLAP_M, cap_style="flat", quad_segs=2)
+    return [(kind, g) for (kind, _), g in zip(runs, buffered)]
 
 
 def min_separation(trajs: list[Trajectory]) -> float:
@@ -69,7 +74,7 @@ def coverage(field: BaseGeometry, trajs: list[Trajectory], width_m: float) -> Co
     parts = swaths(trajs, width_m)
     geoms = np.array([g for _, g in parts], dtype=object)
     clipped = shapely.intersection(geoms, field) if len(geoms) else geoms
-    union = shapely.union_all(clipped) if len(geoms) else shapely.Polygon()
+    union = shapely.intersection(shapely.union_all(geoms), field) if len(geoms) else shapely.Polygon()
     total = float(shapely.area(clipped).sum()) if len(geoms) else 0.0
     by_kind: dict[str, float] = {}
     for (kind, _), g in zip(parts, clipped):

@@ -6,7 +6,7 @@ import numpy as np
 import shapely
 from shapely.geometry.base import BaseGeometry
 
-CHUNK = 2_000_000
+CHUNK = 65_536  # points x edges per block: its temporaries stay in cache (3.5x faster than 2e6 on F3)
 
 
 def _edges(geom: BaseGeometry) -> tuple[np.ndarray, np.ndarray]:

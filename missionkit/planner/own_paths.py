@@ -12,7 +12,7 @@ import numpy as np
 
 from missionkit.errors import InputError
 from missionkit.planner.path_planning.maneuvers import OwnTurns, canonical_gap, placed
-from missionkit.planner.sampling import Leg, route_trajectory
+from missionkit.planner.sampling import Leg, rest_to_rest
 from missionkit.planner.timing import schedule
 from missionkit.planner.formation import offset_trajectory
 from missionkit.planner.trajectory import SEGMENT_KINDS, Trajectory
@@ -82,9 +82,10 @@ def own_path_trajectories(virtual: Trajectory, names: tuple[str, ...], offsets: 
         end = (float(virtual.x[a]), float(virtual.y[a]), float(virtual.heading[a]))
         key = canonical_gap(end, (float(virtual.x[b]), float(virtual.y[b])))
         if key not in solved:
-            here = [route_trajectory([Leg("turn", pose, pieces)], turn_speed, cruise, accel, halt=("turn",))
-                    for pose, pieces in own.paths((0.0, 0.0, HALF_PI), (*key, -HALF_PI), offsets)]
-            solved[key] = (here, schedule(here, safety_m))
+            here = rest_to_rest([Leg("turn", pose, pieces) for pose, pieces in
+                                 own.paths((0.0, 0.0, HALF_PI), (*key, -HALF_PI), offsets)], turn_speed, cruise, accel)
+            hints = tuple(reversed([timed for _, timed in solved.values() if timed is not None]))
+            solved[key] = (here, schedule(here, safety_m, hints))
         canonical, plan = solved[key]
         paths = [_placed(tr, end) for tr in canonical]
         if plan is None:

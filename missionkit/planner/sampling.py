@@ -78,11 +78,40 @@ def route_trajectory(legs: list[Leg], turn_speed: float, cruise: float, accel: f
     densely (RAMP_DS_M) where the speed ramps between cruise and the turn speed, or down to rest
     at a cusp, and at every leg mark. Reverse straights are driven at the turn speed; reverse and
     idle pieces are `transit` (not worked). Legs of the kinds in `halt` start and end at rest."""
+    return _sampled(legs, turn_speed, cruise, accel, halt)[0]
+
+
+def rest_to_rest(legs: list[Leg], turn_speed: float, cruise: float, accel: float) -> list[Trajectory]:
+    """Each leg sampled on its own from rest to rest, as route_trajectory([leg], ..., halt=(leg.kind,))
+    samples it (time from 0), all in one pass: many short paths cost little more than one."""
+    legs = [leg for leg in legs if leg.pieces]
+    if not legs:
+        return []
+    tr, first = _sampled(legs, turn_speed, cruise, accel, tuple({leg.kind for leg in legs}))
+    out = []
+    for k, leg in enumerate(legs):
+        a, b = int(first[k]), int(first[k + 1]) if k + 1 < len(legs) else len(tr.t) - 1
+        ex, ey, eh = leg.end
+        end = {"x": ex, "y": ey, "heading": eh, "curvature": leg.pieces[-1].k1, "speed": 0.0, "t": float(tr.t[b])}
+        cut = {f: np.append(getattr(tr, f)[a:b], end[f]) for f in end}
+        cut["t"] = cut["t"] - cut["t"][0]
+        back = tr.backwards[a:b + 1].copy()
+        back[-1] = False
+        out.append(Trajectory(name=tr.name, segment=np.append(tr.segment[a:b], tr.segment[b - 1]),
+                              reverse=back if back.any() else None, **cut))
+    return out
+
+
+def _sampled(legs: list[Leg], turn_speed: float, cruise: float, accel: float,
+             halt: tuple[str, ...]) -> tuple[Trajectory, np.ndarray]:
+    """route_trajectory's samples, and the index of each non-empty leg's first sample."""
     ramp = ramp_length(cruise, turn_speed, accel)
     stop_ramp = ramp_length(cruise, 0.0, accel)
     flat: list[tuple[Piece, np.ndarray, int, tuple[float, ...]]] = []
+    leg_of: list[int] = []
     rest_at: list[int] = []
     end = None
+    nleg = 0
     transit = SEGMENT_KINDS.index("transit")
     for leg in legs:
         lp = list(leg.pieces)
@@ -96,8 +125,10 @@ def route_trajectory(legs: list[Leg], turn_speed: float, cruise: float, accel: f
         for p, pose in zip(lp, chained[:-1]):
             marks = tuple(m - offset for m in leg.marks if offset < m < offset + p.length)
             flat.append((p, pose, transit if (p.reverse or p.idle) else k, marks))
+            leg_of.append(nleg)
             offset += p.length
         end = chained[-1]
+        nleg += 1
     back = np.array([p.reverse for p, *_ in flat], dtype=bool)
     at_rest = np.zeros(len(flat) + 1, dtype=bool)
     at_rest[rest_at] = True
@@ -107,9 +138,10 @@ def route_trajectory(legs: list[Leg], turn_speed: float, cruise: float, accel: f
     poses: list[np.ndarray] = []
     kinds: list[int] = []
     dense: list[bool] = []
+    owner: list[int] = []
     for i, (p, pose, k, marks) in enumerate(flat):
         if p.k0 != 0 or p.sigma != 0 or p.reverse:
-            pieces.append(p), poses.append(pose), kinds.append(k), dense.append(True)
+            pieces.append(p), poses.append(pose), kinds.append(k), dense.append(True), owner.append(leg_of[i])
             continue
         r0 = min(stop_ramp if cusp_before[i] else ramp, p.length)
         r1 = min(stop_ramp if cusp_after[i] else ramp, p.length)
@@ -119,7 +151,7 @@ def route_trajectory(legs: list[Leg], turn_speed: float, cruise: float, accel: f
         ends = np.cumsum([q.length for q in cut_p])
         starts = ends - [q.length for q in cut_p]
         for q, qp, a, b in zip(cut_p, cut_pose, starts, ends):
-            pieces.append(q), poses.append(qp), kinds.append(k)
+            pieces.append(q), poses.append(qp), kinds.append(k), owner.append(leg_of[i])
             dense.append(a < r0 - 1e-9 or b > p.length - r1 + 1e-9)
     pose_arr = np.vstack([np.asarray(poses, dtype=float).reshape(-1, 3), end[None, :]])
     kind_arr = np.asarray(kinds)
@@ -134,6 +166,7 @@ def route_trajectory(legs: list[Leg], turn_speed: float, cruise: float, accel: f
     v = speed_profile(smp["s"], starts[:-1][slow], starts[1:][slow], cruise, turn_speed, accel, stops)
     back_smp = reverse[smp["piece"]]
     back_smp[-1] = False
+    first = np.searchsorted(np.asarray(owner)[smp["piece"]], np.arange(nleg))
     return Trajectory(
         name="virtual",
         x=smp["x"],
@@ -144,4 +177,4 @@ def route_trajectory(legs: list[Leg], turn_speed: float, cruise: float, accel: f
         t=time_stamps(smp["s"], v),
         segment=kind_arr[smp["piece"]].astype(np.uint8),
         reverse=back_smp if back_smp.any() else None,
-    )
+    ), first

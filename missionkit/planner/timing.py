@@ -18,6 +18,7 @@ from missionkit.planner.trajectory import Trajectory
 GRID_S = 0.1
 DELAY_STEPS = 2  # start times are multiples of DELAY_STEPS grid instants
 DELAY_BATCH = 16
+HINT_STEPS = 2  # a turn whose paths' times differ from a timed one's by one amount, to this many grid instants, tries its start times
 TOLERANCE_M = 5e-3  # the safety distance is held to 5 mm (side by side robots are exactly d apart)
 
 
@@ -28,6 +29,7 @@ class Schedule:
 
     delays_s: tuple[float, ...]
     duration_s: float
+    steps: tuple[int, ...] = ()
 
 
 def _at(traj: Trajectory, times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -91,14 +93,55 @@ def _first_clear(me: int, fixed: list[tuple[int, int]], xs: np.ndarray, ys: np.n
     return None
 
 
-def schedule(paths: list[Trajectory], safety: float) -> Schedule | None:
+def clear(xs: np.ndarray, ys: np.ndarray, steps: np.ndarray, starts: np.ndarray, safety: float) -> bool:
+    """Whether robots on gridded paths started at `starts` (grid instants) keep `safety` (less
+    TOLERANCE_M) from each other at every instant, moving linearly between grid instants: while
+    they wait at their starts, drive, and stand at their ends."""
+    n = len(steps)
+    k = np.arange(int((starts + steps).max()) + 2)
+    idx = np.clip(k[None, :] - starts[:, None], 0, steps[:, None])
+    rx, ry = xs[np.arange(n)[:, None], idx], ys[np.arange(n)[:, None], idx]
+    i, j = np.triu_indices(n, 1)
+    return bool((_closest_between(rx[i] - rx[j], ry[i] - ry[j]) >= safety - TOLERANCE_M).all())
+
+
+def _sooner(xs: np.ndarray, ys: np.ndarray, steps: np.ndarray, starts: np.ndarray, safety: float) -> np.ndarray:
+    """Clear start times moved earlier, robot by robot (latest first, sweeps until none moves),
+    while they stay clear."""
+    moved = True
+    while moved:
+        moved = False
+        for r in np.argsort(-starts, kind="stable"):
+            while starts[r] >= DELAY_STEPS:
+                starts[r] -= DELAY_STEPS
+                if not clear(xs, ys, steps, starts, safety):
+                    starts[r] += DELAY_STEPS
+                    break
+                moved = True
+    return starts
+
+
+def schedule(paths: list[Trajectory], safety: float, hints: tuple["Schedule", ...] = ()) -> Schedule | None:
     """Start times for robots driving `paths` (rest to rest, each from its own t[0]) that keep every
     pair `safety` apart: robots placed one after another at their earliest clear start, in the order
     (longest path first, or the line's order) that ends soonest; None when neither works (a robot's
     path runs through where another waits). Shortest first and the line's order reversed were tried
-    too and never ended a turn on F1-F6 more than 0.1 % of the field's time sooner."""
+    too and never ended a turn on F1-F6 more than 0.1 % of the field's time sooner.
+
+    A turn whose paths take as long as those of one already timed (in `hints`), give or take one
+    amount for every robot (to HINT_STEPS), or as long as its mirror image's (the robots in reverse
+    order: a turn the other way), keeps that one's start times where they are clear (a mirror
+    image's moved earlier while they stay so): a field's turns differ mostly by how far the next
+    pass starts ahead."""
     n = len(paths)
     xs, ys, steps = _gridded(paths)
+    timed = [(np.asarray(h.steps), np.rint(np.asarray(h.delays_s) / GRID_S).astype(int)) for h in hints
+             if len(h.steps) == n]
+    for mirror in (False, True):
+        for took, starts in timed:
+            took, starts = (took[::-1], starts[::-1].copy()) if mirror else (took, starts)
+            if np.ptp(steps - took) <= HINT_STEPS and clear(xs, ys, steps, starts, safety):
+                return _timed(paths, _sooner(xs, ys, steps, starts, safety) if mirror else starts, steps)
     lines = np.array([shapely.linestrings(np.column_stack([p.x, p.y])) for p in paths], dtype=object)
     i, j = np.triu_indices(n, 1)
     near = np.zeros((n, n), dtype=bool)
@@ -120,9 +163,14 @@ def schedule(paths: list[Trajectory], safety: float) -> Schedule | None:
             best = (int((starts + steps).max()), starts)
     if best is None:
         return None
+    return _timed(paths, best[1], steps)
+
+
+def _timed(paths: list[Trajectory], starts: np.ndarray, steps: np.ndarray) -> Schedule:
     durations = np.array([p.t[-1] - p.t[0] for p in paths])
-    delays = best[1] * GRID_S
-    return Schedule(tuple(float(v) for v in delays), float(np.max(delays + durations)))
+    delays = starts * GRID_S
+    return Schedule(tuple(float(v) for v in delays), float(np.max(delays + durations)),
+                    tuple(int(v) for v in steps))
 
 
 @dataclass(frozen=True)
@@ -137,20 +185,29 @@ class Separation:
 
 
 def separation(robots: tuple[Trajectory, ...] | list[Trajectory]) -> Separation | None:
-    """The smallest distance between any two robots at the same plan time, over every sample time of
-    either (positions interpolated between samples); None for a single robot."""
+    """The smallest distance between any two robots at the same plan time, at every instant: between
+    consecutive sample times of any robot each moves linearly (as on the straights, where samples
+    are sparse), and the closest approach in each such interval is exact. None for a single robot."""
+    if len(robots) < 2:
+        return None
+    times = np.unique(np.concatenate([r.t for r in robots]))
+    xs = np.array([np.interp(times, r.t, r.x) for r in robots])
+    ys = np.array([np.interp(times, r.t, r.y) for r in robots])
     best = None
-    for i in range(len(robots)):
-        for j in range(i + 1, len(robots)):
-            a, b = robots[i], robots[j]
-            times = np.union1d(a.t, b.t)
-            ax, ay = _at(a, times)
-            bx, by = _at(b, times)
-            dist = np.hypot(ax - bx, ay - by)
-            k = int(np.argmin(dist))
-            if best is None or dist[k] < best.min_m:
-                best = Separation(float(dist[k]), float(times[k]), float((ax[k] + bx[k]) / 2),
-                                  float((ay[k] + by[k]) / 2), (a.name, b.name))
+    for i in range(len(robots) - 1):
+        rx, ry = xs[i + 1:] - xs[i], ys[i + 1:] - ys[i]
+        if len(times) == 1:
+            rx, ry = np.repeat(rx, 2, axis=1), np.repeat(ry, 2, axis=1)
+        x0, y0, dx, dy = rx[:, :-1], ry[:, :-1], np.diff(rx, axis=1), np.diff(ry, axis=1)
+        dd = dx * dx + dy * dy
+        u = np.clip(-(x0 * dx + y0 * dy) / np.where(dd > 0, dd, 1.0), 0.0, 1.0)
+        dist = np.hypot(x0 + u * dx, y0 + u * dy)
+        j, k = np.unravel_index(int(np.argmin(dist)), dist.shape)
+        if best is None or dist[j, k] < best.min_m:
+            o, w = i + 1 + int(j), float(u[j, k])
+            at = lambda v: float(v[k] + w * (v[min(k + 1, len(v) - 1)] - v[k]))  # noqa: E731
+            best = Separation(float(dist[j, k]), at(times), (at(xs[i]) + at(xs[o])) / 2, (at(ys[i]) + at(ys[o])) / 2,
+                              (robots[i].name, robots[o].name))
     return best
 
 

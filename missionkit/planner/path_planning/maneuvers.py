@@ -98,12 +98,17 @@ def placed(x: np.ndarray, y: np.ndarray, end: tuple[float, float, float]) -> tup
 @lru_cache(maxsize=1024)
 def canonical_samples(own: OwnTurns, gap: tuple[float, float], offsets: tuple[float, ...],
                       ds: float) -> tuple[np.ndarray, np.ndarray]:
-    """Every robot's own path through the canonical U-turn with this gap, sampled every `ds`."""
-    xs, ys = [], []
+    """Every robot's own path through the canonical U-turn with this gap, sampled every `ds` (all
+    robots' pieces at once, each path's end added)."""
+    pieces, starts, ends = [], [], []
     for pose, path in own.paths((0.0, 0.0, math.pi / 2), (*gap, -math.pi / 2), np.asarray(offsets)):
-        smp = sample_pieces(list(path), chain(list(path), *pose), ds)
-        xs.append(smp["x"]), ys.append(smp["y"])
-    return np.concatenate(xs), np.concatenate(ys)
+        chained = chain(list(path), *pose)
+        pieces += path
+        starts.append(chained[:-1])
+        ends.append(chained[-1])
+    smp = sample_pieces(pieces, np.vstack(starts + [ends[-1][None, :]]), ds)
+    tips = np.array(ends)
+    return np.concatenate([smp["x"][:-1], tips[:, 0]]), np.concatenate([smp["y"][:-1], tips[:, 1]])
 
 
 def path_end(pose: tuple[float, float, float], pieces: tuple[Piece, ...]) -> np.ndarray:
