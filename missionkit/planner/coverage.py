@@ -27,7 +27,7 @@ class Coverage:
     worked_m2: float
     overlap_m2: float
     by_kind_m2: dict[str, float]
-    min_separation_m: float
+    min_separation_m: float | None
 
 
 def worked_runs(traj: Trajectory) -> list[tuple[str, np.ndarray]]:
@@ -69,8 +69,9 @@ def min_separation(trajs: list[Trajectory]) -> float:
     return best
 
 
-def coverage(field: BaseGeometry, trajs: list[Trajectory], width_m: float) -> Coverage:
-    """Coverage of the field by the worked segments of every robot, and the overlap."""
+def coverage(field: BaseGeometry, trajs: list[Trajectory], width_m: float, apart: bool = True) -> Coverage:
+    """Coverage of the field by the worked segments of every robot, and the overlap; and how close
+    the robots come (`apart`; None when not asked for)."""
     parts = swaths(trajs, width_m)
     geoms = np.array([g for _, g in parts], dtype=object)
     clipped = shapely.intersection(geoms, field) if len(geoms) else geoms
@@ -86,5 +87,5 @@ def coverage(field: BaseGeometry, trajs: list[Trajectory], width_m: float) -> Co
         worked_m2=float(union.area),
         overlap_m2=float(total - union.area),
         by_kind_m2=by_kind,
-        min_separation_m=min_separation(trajs) if len(trajs) > 1 else float("inf"),
+        min_separation_m=(min_separation(trajs) if len(trajs) > 1 else float("inf")) if apart else None,
     )

@@ -136,12 +136,15 @@ def turn_samples(turns: tuple[Turn, ...], ds: float) -> dict[str, np.ndarray]:
 
 
 def _robot_points(turns: tuple[Turn, ...], offsets: np.ndarray, ds: float, rigid: bool = False,
-                  own: OwnTurns | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Where the robots at `offsets` are on every sample of the turns, and which turn each is on: on
-    the parallel curves (formation), `rigid`ly shifted as they were at the turn's start (each robot
-    drives the turn itself: realigned during it), or on paths of their `own` through each turn."""
+                  own: OwnTurns | None = None, pick: np.ndarray | None = None
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Where the robots at `offsets` (those at `pick`, or all) are on every sample of the turns, and
+    which turn each is on: on the parallel curves (formation), `rigid`ly shifted as they were at the
+    turn's start (each robot drives the turn itself: realigned during it), or on paths of their
+    `own` through each turn (planned for the whole line, as a robot's path may depend on the others)."""
     if own is not None:
-        return _own_points(turns, offsets, ds, own)
+        return _own_points(turns, offsets, ds, own, np.arange(len(offsets)) if pick is None else pick)
+    offsets = offsets if pick is None else offsets[pick]
     smp = turn_samples(turns, ds)
     h = np.array([t.start[2] for t in turns])[smp["turn"]] if rigid and len(smp["turn"]) else smp["heading"]
     nx, ny = -np.sin(h), np.cos(h)
@@ -150,17 +153,19 @@ def _robot_points(turns: tuple[Turn, ...], offsets: np.ndarray, ds: float, rigid
     return px, py, np.tile(smp["turn"], len(offsets))
 
 
-def _own_points(turns: tuple[Turn, ...], offsets: np.ndarray, ds: float,
-                own: OwnTurns) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Samples of every robot's own path through each turn (`own.paths` between the turn's ends),
+def _own_points(turns: tuple[Turn, ...], offsets: np.ndarray, ds: float, own: OwnTurns,
+                pick: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Samples of the own paths (`own.paths` between the turn's ends) of the robots at `pick`,
     planned once per turn shape and moved into place."""
     xs, ys, owner = [], [], []
     for j, turn in enumerate(turns):
         if not turn.pieces:
             continue
         end = chain(list(turn.pieces), *turn.start)[-1]
-        cx, cy = canonical_samples(own, canonical_gap(turn.start, (float(end[0]), float(end[1]))),
+        robots = canonical_samples(own, canonical_gap(turn.start, (float(end[0]), float(end[1]))),
                                    tuple(float(o) for o in offsets), ds)
+        cx = np.concatenate([robots[int(k)][0] for k in pick])
+        cy = np.concatenate([robots[int(k)][1] for k in pick])
         px, py = placed(cx, cy, turn.start)
         xs.append(px), ys.append(py), owner.append(np.full(len(px), j))
     if not xs:
@@ -169,10 +174,10 @@ def _own_points(turns: tuple[Turn, ...], offsets: np.ndarray, ds: float,
 
 
 def turn_slacks(inner: BaseGeometry, turns: tuple[Turn, ...], offsets: np.ndarray, ds: float = CHECK_DS_M,
-                rigid: bool = False, own: OwnTurns | None = None) -> np.ndarray:
-    """Per turn, the smallest signed distance of the robots at `offsets` to the boundary of `inner`
-    (negative outside). Turns with no pieces get +inf."""
-    px, py, owner = _robot_points(turns, offsets, ds, rigid, own)
+                rigid: bool = False, own: OwnTurns | None = None, pick: np.ndarray | None = None) -> np.ndarray:
+    """Per turn, the smallest signed distance of the robots at `offsets` (those at `pick`, or all) to
+    the boundary of `inner` (negative outside). Turns with no pieces get +inf."""
+    px, py, owner = _robot_points(turns, offsets, ds, rigid, own, pick)
     slack = np.full(len(turns), np.inf)
     if len(px) == 0:
         return slack
@@ -256,10 +261,12 @@ def fit_depths(inner: BaseGeometry, passes: Passes, order: np.ndarray, start: fl
     depth, since turn shapes make the slack jump; coarse samples first, then a check at CHECK_DS_M.
     A turn whose slack does not improve with depth (it leaves the field sideways) raises
     TurnInfeasible naming its shorter pass. The steps probe the two outer robots (nearest the
-    boundary wherever it is convex); every stage ends with a check of all of them.
+    boundary wherever it is convex, and the inner and outer robot of a turn on paths of their own);
+    every stage ends with a check of all of them, and turns where another robot is outside after
+    the last are fitted again probing every robot.
     """
     n = len(order) - 1
-    probe = offsets if own is not None else np.unique(offsets[[int(np.argmin(offsets)), int(np.argmax(offsets))]])
+    outer = np.unique([int(np.argmin(offsets)), int(np.argmax(offsets))])
     ends = passes.endpoints(0.0, order)
     d = np.full(n, float(start))
     bad = np.full(n, -np.inf)
@@ -269,13 +276,14 @@ def fit_depths(inner: BaseGeometry, passes: Passes, order: np.ndarray, start: fl
     last_d = np.full(n, np.nan)
     turns: list[Turn | None] = [None] * n
     active = np.arange(n)
-    for ds in (1.0, CHECK_DS_M):
+    stages = [(1.0, outer), (CHECK_DS_M, outer)]
+    for stage, (ds, probe) in enumerate(stages):
         for _ in range(40):
             if not len(active):
                 break
             for j in active:
                 turns[j] = _turn(ends, order, d, j, dyn, mode)
-            slack = turn_slacks(inner, tuple(turns[j] for j in active), probe, ds, rigid, own)
+            slack = turn_slacks(inner, tuple(turns[j] for j in active), offsets, ds, rigid, own, probe)
             dj = d[active]
             ok = slack >= -1e-9
             moved = np.abs(dj - last_d[active]) > 1e-6
@@ -303,6 +311,8 @@ def fit_depths(inner: BaseGeometry, passes: Passes, order: np.ndarray, start: fl
                                               rigid=rigid, own=own))
         good[active] = np.inf
         last[:] = np.nan
+        if len(active) and stage == len(stages) - 1 and len(probe) < len(offsets):
+            stages.append((CHECK_DS_M, np.arange(len(offsets))))
     final = tuple(_turn(ends, order, d, j, dyn, mode) for j in range(n))
     check_lengths(passes, order, d, final)
     return d, final

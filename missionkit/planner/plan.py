@@ -437,7 +437,7 @@ def _best(tried: Iterator[_Route], field: Field, fleet: Fleet, dyn: TurnDynamics
             moved = tuple(robot_path(virtual, n, o) for n, o in zip(names, fleet.offsets_m))
         robots = tuple(label_work(t, mainland) for t in moved)
         worst = max(clearance_violation(inner, t.x, t.y) for t in robots)
-        cov = coverage(field.polygon, list(robots), fleet.vehicle.working_width_m) if several else None
+        cov = coverage(field.polygon, list(robots), fleet.vehicle.working_width_m, apart=False) if several else None
         done.append(dataclasses.replace(r, virtual=virtual, robots=robots, worst=worst, timings=timings,
                                         covered=cov.field if cov else 0.0, twice=cov.overlap if cov else 0.0))
         if worst == 0 and (not several or (done[-1].covered >= GOOD_COVER and done[-1].twice <= MAX_TWICE)):

@@ -87,11 +87,11 @@ def rest_to_rest(legs: list[Leg], turn_speed: float, cruise: float, accel: float
     legs = [leg for leg in legs if leg.pieces]
     if not legs:
         return []
-    tr, first = _sampled(legs, turn_speed, cruise, accel, tuple({leg.kind for leg in legs}))
+    tr, first, ends = _sampled(legs, turn_speed, cruise, accel, tuple({leg.kind for leg in legs}))
     out = []
     for k, leg in enumerate(legs):
         a, b = int(first[k]), int(first[k + 1]) if k + 1 < len(legs) else len(tr.t) - 1
-        ex, ey, eh = leg.end
+        ex, ey, eh = (float(v) for v in ends[k])
         end = {"x": ex, "y": ey, "heading": eh, "curvature": leg.pieces[-1].k1, "speed": 0.0, "t": float(tr.t[b])}
         cut = {f: np.append(getattr(tr, f)[a:b], end[f]) for f in end}
         cut["t"] = cut["t"] - cut["t"][0]
@@ -103,8 +103,8 @@ def rest_to_rest(legs: list[Leg], turn_speed: float, cruise: float, accel: float
 
 
 def _sampled(legs: list[Leg], turn_speed: float, cruise: float, accel: float,
-             halt: tuple[str, ...]) -> tuple[Trajectory, np.ndarray]:
-    """route_trajectory's samples, and the index of each non-empty leg's first sample."""
+             halt: tuple[str, ...]) -> tuple[Trajectory, np.ndarray, list[np.ndarray]]:
+    """route_trajectory's samples, the index of each non-empty leg's first sample, and its end pose."""
     ramp = ramp_length(cruise, turn_speed, accel)
     stop_ramp = ramp_length(cruise, 0.0, accel)
     flat: list[tuple[Piece, np.ndarray, int, tuple[float, ...]]] = []
@@ -112,6 +112,7 @@ def _sampled(legs: list[Leg], turn_speed: float, cruise: float, accel: float,
     rest_at: list[int] = []
     end = None
     nleg = 0
+    leg_ends = []
     transit = SEGMENT_KINDS.index("transit")
     for leg in legs:
         lp = list(leg.pieces)
@@ -128,6 +129,7 @@ def _sampled(legs: list[Leg], turn_speed: float, cruise: float, accel: float,
             leg_of.append(nleg)
             offset += p.length
         end = chained[-1]
+        leg_ends.append(end)
         nleg += 1
     back = np.array([p.reverse for p, *_ in flat], dtype=bool)
     at_rest = np.zeros(len(flat) + 1, dtype=bool)
@@ -177,4 +179,4 @@ def _sampled(legs: list[Leg], turn_speed: float, cruise: float, accel: float,
         t=time_stamps(smp["s"], v),
         segment=kind_arr[smp["piece"]].astype(np.uint8),
         reverse=back_smp if back_smp.any() else None,
-    ), first
+    ), first, leg_ends

@@ -97,18 +97,21 @@ def placed(x: np.ndarray, y: np.ndarray, end: tuple[float, float, float]) -> tup
 
 @lru_cache(maxsize=1024)
 def canonical_samples(own: OwnTurns, gap: tuple[float, float], offsets: tuple[float, ...],
-                      ds: float) -> tuple[np.ndarray, np.ndarray]:
+                      ds: float) -> tuple[tuple[np.ndarray, np.ndarray], ...]:
     """Every robot's own path through the canonical U-turn with this gap, sampled every `ds` (all
-    robots' pieces at once, each path's end added)."""
-    pieces, starts, ends = [], [], []
+    robots' pieces at once), as (x, y) per robot, its end included."""
+    pieces, starts, ends, counts = [], [], [], []
     for pose, path in own.paths((0.0, 0.0, math.pi / 2), (*gap, -math.pi / 2), np.asarray(offsets)):
         chained = chain(list(path), *pose)
         pieces += path
         starts.append(chained[:-1])
         ends.append(chained[-1])
+        counts.append(len(path))
     smp = sample_pieces(pieces, np.vstack(starts + [ends[-1][None, :]]), ds)
-    tips = np.array(ends)
-    return np.concatenate([smp["x"][:-1], tips[:, 0]]), np.concatenate([smp["y"][:-1], tips[:, 1]])
+    robot = np.repeat(np.arange(len(counts)), counts)[smp["piece"][:-1]]
+    cut = np.searchsorted(robot, np.arange(len(counts) + 1))
+    return tuple((np.append(smp["x"][a:b], e[0]), np.append(smp["y"][a:b], e[1]))
+                 for a, b, e in zip(cut[:-1], cut[1:], ends))
 
 
 def path_end(pose: tuple[float, float, float], pieces: tuple[Piece, ...]) -> np.ndarray:
