@@ -122,11 +122,14 @@ def _clothoid_displacement(k0: float, sigma: float, s: float) -> tuple[float, fl
     return ch * dc - sh * ds, m * (sh * dc + ch * ds)
 
 
+CHAIN_LOOP_MAX = 64  # chains this short are walked in plain floats (1.6 µs a piece; numpy's setup costs 110 µs)
+
+
 def chain(pieces: list[Piece], x0: float, y0: float, h0: float) -> np.ndarray:
     """Start pose (x, y, heading) of every piece and the end pose: shape (len(pieces) + 1, 3)."""
     poses = np.empty((len(pieces) + 1, 3))
     poses[0] = (x0, y0, h0)
-    if len(pieces) <= 16:
+    if len(pieces) <= CHAIN_LOOP_MAX:
         x, y, h = x0, y0, h0
         for i, p in enumerate(pieces):
             dx, dy = _displacement1(h, p.k0, p.sigma, -p.length if p.reverse else p.length)

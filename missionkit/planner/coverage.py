@@ -74,12 +74,16 @@ def coverage(field: BaseGeometry, trajs: list[Trajectory], width_m: float, apart
     the robots come (`apart`; None when not asked for)."""
     parts = swaths(trajs, width_m)
     geoms = np.array([g for _, g in parts], dtype=object)
-    clipped = shapely.intersection(geoms, field) if len(geoms) else geoms
+    areas = shapely.area(geoms) if len(geoms) else np.zeros(0)
+    if len(geoms):
+        shapely.prepare(field)
+        out = ~shapely.contains(field, geoms)
+        areas[out] = shapely.area(shapely.intersection(geoms[out], field))
     union = shapely.intersection(shapely.union_all(geoms), field) if len(geoms) else shapely.Polygon()
-    total = float(shapely.area(clipped).sum()) if len(geoms) else 0.0
+    total = float(areas.sum())
     by_kind: dict[str, float] = {}
-    for (kind, _), g in zip(parts, clipped):
-        by_kind[kind] = by_kind.get(kind, 0.0) + float(g.area)
+    for (kind, _), a in zip(parts, areas):
+        by_kind[kind] = by_kind.get(kind, 0.0) + float(a)
     area = float(field.area)
     return Coverage(
         field=float(union.area / area),

@@ -103,12 +103,16 @@ def fishtail(pieces: tuple[Piece, ...], poses: np.ndarray, c: Corner, clearance,
     turn = list(pieces[c.first:c.last + 1])
     smp = sample_pieces(turn, chain(turn, *ta), CURVE_DS_M)
     curve = shapely.LineString(np.column_stack([smp["x"], smp["y"]])).buffer(width_m / 2, cap_style="flat")
-    best_b, best_score = 0.0, 0.0
-    for b in np.linspace(0.0, b_most, B_TRIES)[1:]:
-        spur_b = _swath(tb[:2] - b * ub, tb[:2], width_m)
-        score = spur_b.difference(spur_a).area - spur_b.intersection(spur_a).area
-        if score > best_score:
-            best_b, best_score = float(b), score
+    best_b = 0.0
+    tries = np.linspace(0.0, b_most, B_TRIES)[1:]
+    tries = tries[tries >= 1e-9]
+    if len(tries):
+        tails = tb[:2] - tries[:, None] * ub
+        lines = shapely.linestrings(np.stack([tails, np.broadcast_to(tb[:2], tails.shape)], axis=1))
+        spurs_b = shapely.buffer(lines, width_m / 2, cap_style="flat")
+        score = shapely.area(shapely.difference(spurs_b, spur_a)) - shapely.area(shapely.intersection(spurs_b, spur_a))
+        k = int(np.argmax(score))
+        best_b = float(tries[k]) if score[k] > 0 else 0.0
     spurs = shapely.union(spur_a, _swath(tb[:2] - best_b * ub, tb[:2], width_m))
     gain = float(spurs.difference(curve).area)
     out = [Piece(0.0, 0.0, a), Piece(0.0, 0.0, a + run_m, reverse=True)]
