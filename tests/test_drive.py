@@ -411,7 +411,10 @@ def test_guided_drive_of_turns_timed_apart_waits_where_the_plan_waits_and_keeps_
     wait at their next pass starts and leave together; GUIDED follows the waits on the fleet clock.
     A robot leaving a stop lags its plan by Rover's response time while its neighbour drives on, so the
     formation limit is d here (real SITL: up to 0.63 m), and the drive completes within its stop limits:
-    never closer than half the 1 m safety distance (real SITL: 0.80-0.90 m; the mocks: 0.58-0.60 m)."""
+    never closer than half the 1 m safety distance (real SITL, heading law: 0.91 m; turn-rate law on
+    both: independent 0.81 m real, 0.76-0.77 m mocks; realign-before 0.84 m real, 0.60 m mocks, whose
+    inner robot swings 0.43 m across its line in a slow headland corner where real SITL's stays
+    within 0.15 m)."""
     p = plan(metric_field(rectangle(60.0, 30.0, 30.0)), local_fleet().with_plan(maneuver=maneuver))
     assert len(p.turn_timings) >= 2 and max(max(t.delays_s) for t in p.turn_timings) > 0
     guided_in_formation(p, formation_m=1.0, separation_m=0.5)
