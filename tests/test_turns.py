@@ -36,6 +36,8 @@ def _check_joins(turn, end, J, Y):
     assert np.hypot(*(pose[:2] - target)) < 1e-3
     assert abs(math.degrees(math.remainder(pose[2] - heading, 2 * math.pi))) < 0.01
     assert turn.cut_before == 0 or turn.cut_after == 0
+    assert np.hypot(*(np.asarray(turn.end[:2]) - pose[:2])) < 1e-6  # the end it states is where it ends
+    assert abs(math.remainder(turn.end[2] - pose[2], 2 * math.pi)) < 1e-9
 
 
 @settings(max_examples=150, deadline=None)

@@ -25,9 +25,12 @@ class Piece:
     reverse: bool = False
     idle: bool = False
 
-    def __post_init__(self) -> None:
-        if self.reverse and (self.k0 != 0 or self.sigma != 0):
+    def __init__(self, k0: float, sigma: float, length: float, reverse: bool = False, idle: bool = False) -> None:
+        # The planner makes tens of thousands of pieces a plan: filling the frozen instance's
+        # __dict__ at once halves what the generated __init__ (one object.__setattr__ a field) costs.
+        if reverse and (k0 != 0 or sigma != 0):
             raise ValueError("only straight pieces can be driven in reverse")
+        self.__dict__.update(k0=k0, sigma=sigma, length=length, reverse=reverse, idle=idle)
 
     @property
     def k1(self) -> float:

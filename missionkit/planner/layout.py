@@ -161,8 +161,7 @@ def _own_points(turns: tuple[Turn, ...], offsets: np.ndarray, ds: float, own: Ow
     for j, turn in enumerate(turns):
         if not turn.pieces:
             continue
-        end = chain(list(turn.pieces), *turn.start)[-1]
-        robots = canonical_samples(own, canonical_gap(turn.start, (float(end[0]), float(end[1]))),
+        robots = canonical_samples(own, canonical_gap(turn.start, turn.end[:2]),
                                    tuple(float(o) for o in offsets), ds)
         cx = np.concatenate([robots[int(k)][0] for k in pick])
         cy = np.concatenate([robots[int(k)][1] for k in pick])
@@ -251,6 +250,27 @@ def _shorter(passes: Passes, order: np.ndarray, j: int) -> int:
     return p if passes.y1[p] - passes.y0[p] <= passes.y1[q] - passes.y0[q] else q
 
 
+def _slacks(inner: BaseGeometry, cloud: tuple[np.ndarray, np.ndarray, np.ndarray], move: np.ndarray,
+            active: np.ndarray, count: int, signed: bool = True) -> np.ndarray:
+    """turn_slacks (signed) or turns_outside (not `signed`) of the `active` turns from their robot
+    points at the reference depths (`cloud`: x, y, turn), each turn's moved by `move` (turn, 2)."""
+    px, py, owner = cloud
+    keep = np.zeros(count, bool)
+    keep[active] = True
+    sel = keep[owner]
+    who = owner[sel]
+    qx, qy = px[sel] + move[who, 0], py[sel] + move[who, 1]
+    if not signed:
+        out = np.zeros(count, bool)
+        out[who[~shapely.contains_xy(inner, qx, qy)]] = True
+        return out[active]
+    slack = np.full(count, np.inf)
+    if len(qx):
+        dist = boundary_distance(inner, qx, qy)
+        np.minimum.at(slack, who, np.where(shapely.contains_xy(inner, qx, qy), dist, -dist))
+    return slack[active]
+
+
 def fit_depths(inner: BaseGeometry, passes: Passes, order: np.ndarray, start: float, dyn: TurnDynamics,
                mode: str, offsets: np.ndarray, tolerance: float = 0.01,
                rigid: bool = False, own: OwnTurns | None = None) -> tuple[np.ndarray, tuple[Turn, ...]]:
@@ -263,27 +283,37 @@ def fit_depths(inner: BaseGeometry, passes: Passes, order: np.ndarray, start: fl
     TurnInfeasible naming its shorter pass. The steps probe the two outer robots (nearest the
     boundary wherever it is convex, and the inner and outer robot of a turn on paths of their own);
     every stage ends with a check of all of them, and turns where another robot is outside after
-    the last are fitted again probing every robot.
+    the last are fitted again probing every robot. A turn's depth trims both passes it joins
+    alike, so its shape does not change with the depth: it moves along the passes, and its robot
+    points are sampled once and moved.
     """
     n = len(order) - 1
     outer = np.unique([int(np.argmin(offsets)), int(np.argmax(offsets))])
     ends = passes.endpoints(0.0, order)
+    back = -_units(ends)[:-1]
+    reference = tuple(_turn(ends, order, np.full(n, float(start)), j, dyn, mode) for j in range(n))
+    clouds: dict[tuple[float, tuple[int, ...]], tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+
+    def cloud(ds: float, probe: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        key = (ds, tuple(int(k) for k in probe))
+        if key not in clouds:
+            clouds[key] = _robot_points(reference, offsets, ds, rigid, own, probe)
+        return clouds[key]
+
+    everyone = np.arange(len(offsets))
     d = np.full(n, float(start))
     bad = np.full(n, -np.inf)
     good = np.full(n, np.inf)
     slope = np.ones(n)
     last = np.full(n, np.nan)
     last_d = np.full(n, np.nan)
-    turns: list[Turn | None] = [None] * n
     active = np.arange(n)
     stages = [(1.0, outer), (CHECK_DS_M, outer)]
     for stage, (ds, probe) in enumerate(stages):
         for _ in range(40):
             if not len(active):
                 break
-            for j in active:
-                turns[j] = _turn(ends, order, d, j, dyn, mode)
-            slack = turn_slacks(inner, tuple(turns[j] for j in active), offsets, ds, rigid, own, probe)
+            slack = _slacks(inner, cloud(ds, probe), back * (d - start)[:, None], active, n)
             dj = d[active]
             ok = slack >= -1e-9
             moved = np.abs(dj - last_d[active]) > 1e-6
@@ -307,12 +337,12 @@ def fit_depths(inner: BaseGeometry, passes: Passes, order: np.ndarray, start: fl
             drop = tuple({_shorter(passes, order, int(j)) for j in np.flatnonzero(~np.isfinite(good))})
             raise TurnInfeasible("no headland depth keeps this turn inside the field", drop)
         d = good.copy()
-        active = np.flatnonzero(turns_outside(inner, tuple(_turn(ends, order, d, j, dyn, mode) for j in range(n)), offsets,
-                                              rigid=rigid, own=own))
+        every = np.arange(n)
+        active = every[_slacks(inner, cloud(CHECK_DS_M, everyone), back * (d - start)[:, None], every, n, signed=False)]
         good[active] = np.inf
         last[:] = np.nan
         if len(active) and stage == len(stages) - 1 and len(probe) < len(offsets):
-            stages.append((CHECK_DS_M, np.arange(len(offsets))))
+            stages.append((CHECK_DS_M, everyone))
     final = tuple(_turn(ends, order, d, j, dyn, mode) for j in range(n))
     check_lengths(passes, order, d, final)
     return d, final

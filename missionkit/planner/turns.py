@@ -25,6 +25,7 @@ class Turn:
 
     The turn is placed level with the shorter of the two passes: `cut_before` metres come off the
     end of the pass before it, `cut_after` off the start of the pass after it (one of them is 0).
+    `end` is where its pieces end: the next pass's start, less `cut_after`.
     """
 
     kind: str
@@ -33,6 +34,7 @@ class Turn:
     pieces: tuple[Piece, ...]
     cut_before: float = 0.0
     cut_after: float = 0.0
+    end: tuple[float, float, float] | None = None
 
     @property
     def length(self) -> float:
@@ -141,9 +143,11 @@ def plan_turn(
     pass, which runs the opposite way."""
     x, y, h = (float(v) for v in end)
     c, s = math.cos(h), math.sin(h)
-    rx, ry = float(start[0]) - x, float(start[1]) - y
+    sx, sy = float(start[0]), float(start[1])
+    rx, ry = sx - x, sy - y
     J, Y = rx * s - ry * c, rx * c + ry * s
     kind, pieces, cut_before, cut_after = canonical_turn(abs(J), Y, jump, kappa, sigma, mode)
     if J < 0:
         pieces = [Piece(-p.k0, -p.sigma, p.length) for p in pieces]
-    return Turn(kind, jump, (x - cut_before * c, y - cut_before * s, h), tuple(pieces), cut_before, cut_after)
+    return Turn(kind, jump, (x - cut_before * c, y - cut_before * s, h), tuple(pieces), cut_before, cut_after,
+                (sx - cut_after * c, sy - cut_after * s, h + math.pi))
