@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from missionkit.errors import InputError
-from missionkit.planner.path_planning.maneuvers import OwnTurns, canonical_gap, placed
+from missionkit.planner.path_planning.maneuvers import OwnTurns, canonical_gap, canonical_paths, placed
 from missionkit.planner.sampling import Leg, rest_to_rest
 from missionkit.planner.timing import schedule
 from missionkit.planner.formation import offset_trajectory
@@ -78,12 +78,13 @@ def own_path_trajectories(virtual: Trajectory, names: tuple[str, ...], offsets: 
     timings = []
     shift, nxt, rnext = 0.0, 0, 0
     solved: dict[tuple[float, float], tuple[list[Trajectory], object]] = {}
+    robots = tuple(float(o) for o in offsets)
     for a, b in _turn_runs(virtual):
         end = (float(virtual.x[a]), float(virtual.y[a]), float(virtual.heading[a]))
         key = canonical_gap(end, (float(virtual.x[b]), float(virtual.y[b])))
         if key not in solved:
-            here = rest_to_rest([Leg("turn", pose, pieces) for pose, pieces in
-                                 own.paths((0.0, 0.0, HALF_PI), (*key, -HALF_PI), offsets)], turn_speed, cruise, accel)
+            here = rest_to_rest([Leg("turn", pose, pieces) for pose, pieces, _ in canonical_paths(own, key, robots)],
+                                turn_speed, cruise, accel)
             hints = tuple(reversed([timed for _, timed in solved.values() if timed is not None]))
             solved[key] = (here, schedule(here, safety_m, hints))
         canonical, plan = solved[key]

@@ -17,7 +17,7 @@ from missionkit.planner.trajectory import Trajectory
 
 GRID_S = 0.1
 DELAY_STEPS = 2  # start times are multiples of DELAY_STEPS grid instants
-DELAY_BATCH = 16
+DELAY_BATCH = 16  # candidate starts checked at once, at most (batches grow 1, 2, 4, ...: most turns take an early one)
 HINT_STEPS = 2  # a turn whose paths' times differ from a timed one's by one amount, to this many grid instants, tries its start times
 TOLERANCE_M = 5e-3  # the safety distance is held to 5 mm (side by side robots are exactly d apart)
 
@@ -40,11 +40,17 @@ def _at(traj: Trajectory, times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 def _closest_between(rx: np.ndarray, ry: np.ndarray, per_interval: bool = False) -> np.ndarray:
     """Along the last axis, the smallest |r| between consecutive instants, r moving linearly (per
     interval, or the least of them)."""
-    x0, y0, dx, dy = rx[..., :-1], ry[..., :-1], np.diff(rx, axis=-1), np.diff(ry, axis=-1)
+    x0, y0 = rx[..., :-1], ry[..., :-1]
+    dx, dy = rx[..., 1:] - x0, ry[..., 1:] - y0
     dd = dx * dx + dy * dy
-    u = np.clip(-(x0 * dx + y0 * dy) / np.where(dd > 0, dd, 1.0), 0.0, 1.0)
-    dist = np.hypot(x0 + u * dx, y0 + u * dy)
-    return dist if per_interval else dist.min(axis=-1)
+    u = -(x0 * dx + y0 * dy)
+    np.divide(u, dd, out=u, where=dd > 0)
+    np.clip(u, 0.0, 1.0, out=u)
+    px, py = x0 + u * dx, y0 + u * dy
+    px *= px
+    py *= py
+    px += py
+    return np.sqrt(px if per_interval else px.min(axis=-1))
 
 
 def _gridded(paths: list[Trajectory]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -81,15 +87,16 @@ def _first_clear(me: int, fixed: list[tuple[int, int]], xs: np.ndarray, ys: np.n
         & (done[np.clip(starts + steps[me], 0, len(done) - 1)] >= need)
     u = np.arange(steps[me] + 1)
     mx, my = xs[me, u], ys[me, u]
-    for first in range(0, len(starts), DELAY_BATCH):
-        cand = starts[first:first + DELAY_BATCH][ok[first:first + DELAY_BATCH]]
-        if not len(cand):
-            continue
+    todo = starts[ok]
+    first, size = 0, 1
+    while first < len(todo):
+        cand = todo[first:first + size]
         j = np.clip(u[None, None, :] + cand[:, None, None] - at[None, :, None], 0, last)
         ox, oy = xs[who[None, :, None], j], ys[who[None, :, None], j]
         clear = (_closest_between(mx - ox, my - oy) >= need).all(axis=1)
         if clear.any():
             return int(cand[int(np.argmax(clear))])
+        first, size = first + size, min(2 * size, DELAY_BATCH)
     return None
 
 

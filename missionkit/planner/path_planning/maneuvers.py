@@ -96,13 +96,26 @@ def placed(x: np.ndarray, y: np.ndarray, end: tuple[float, float, float]) -> tup
 
 
 @lru_cache(maxsize=1024)
+def canonical_paths(own: OwnTurns, gap: tuple[float, float], offsets: tuple[float, ...]
+                    ) -> tuple[tuple[tuple[float, float, float], tuple[Piece, ...], np.ndarray], ...]:
+    """Every robot's own path through the canonical U-turn with this gap (from the origin heading
+    +y): start pose, pieces and their chained poses; planned once for the headland fit, which
+    samples it twice, and the timing of the turn."""
+    out = []
+    for pose, path in own.paths((0.0, 0.0, math.pi / 2), (*gap, -math.pi / 2), np.asarray(offsets)):
+        poses = chain(list(path), *pose)
+        poses.setflags(write=False)
+        out.append((pose, path, poses))
+    return tuple(out)
+
+
+@lru_cache(maxsize=1024)
 def canonical_samples(own: OwnTurns, gap: tuple[float, float], offsets: tuple[float, ...],
                       ds: float) -> tuple[tuple[np.ndarray, np.ndarray], ...]:
     """Every robot's own path through the canonical U-turn with this gap, sampled every `ds` (all
     robots' pieces at once), as (x, y) per robot, its end included."""
     pieces, starts, ends, counts = [], [], [], []
-    for pose, path in own.paths((0.0, 0.0, math.pi / 2), (*gap, -math.pi / 2), np.asarray(offsets)):
-        chained = chain(list(path), *pose)
+    for pose, path, chained in canonical_paths(own, gap, offsets):
         pieces += path
         starts.append(chained[:-1])
         ends.append(chained[-1])
