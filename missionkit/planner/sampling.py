@@ -150,11 +150,11 @@ def _sampled(legs: list[Leg], turn_speed: float, cruise: float, accel: float,
         if r0 + r1 > p.length:
             r0 = r1 = p.length / 2
         cut_p, cut_pose = _cut_straight(p, pose, sorted([*marks, r0, p.length - r1]))
-        ends = np.cumsum([q.length for q in cut_p])
-        starts = ends - [q.length for q in cut_p]
-        for q, qp, a, b in zip(cut_p, cut_pose, starts, ends):
+        b = 0.0
+        for q, qp in zip(cut_p, cut_pose):
+            b += q.length
             pieces.append(q), poses.append(qp), kinds.append(k), owner.append(leg_of[i])
-            dense.append(a < r0 - 1e-9 or b > p.length - r1 + 1e-9)
+            dense.append(b - q.length < r0 - 1e-9 or b > p.length - r1 + 1e-9)
     pose_arr = np.vstack([np.asarray(poses, dtype=float).reshape(-1, 3), end[None, :]])
     kind_arr = np.asarray(kinds)
     slow = np.array([p.k0 != 0 or p.sigma != 0 or p.reverse for p in pieces])
