@@ -88,17 +88,20 @@ def rest_to_rest(legs: list[Leg], turn_speed: float, cruise: float, accel: float
     if not legs:
         return []
     tr, first, ends = _sampled(legs, turn_speed, cruise, accel, tuple({leg.kind for leg in legs}))
+    stops = [int(first[k + 1]) if k + 1 < len(legs) else len(tr.t) - 1 for k in range(len(legs))]
+    end = np.array(ends, float)
+    last = {"x": end[:, 0], "y": end[:, 1], "heading": end[:, 2], "curvature": [leg.pieces[-1].k1 for leg in legs],
+            "speed": np.zeros(len(legs)), "t": tr.t[stops]}
+    columns = {f: np.insert(getattr(tr, f), stops, last[f]) for f in last}
+    segment = np.insert(tr.segment, stops, tr.segment[np.asarray(stops) - 1])
+    back = np.insert(tr.backwards, stops, False)
     out = []
-    for k, leg in enumerate(legs):
-        a, b = int(first[k]), int(first[k + 1]) if k + 1 < len(legs) else len(tr.t) - 1
-        ex, ey, eh = (float(v) for v in ends[k])
-        end = {"x": ex, "y": ey, "heading": eh, "curvature": leg.pieces[-1].k1, "speed": 0.0, "t": float(tr.t[b])}
-        cut = {f: np.append(getattr(tr, f)[a:b], end[f]) for f in end}
+    for k in range(len(legs)):
+        a, b = int(first[k]) + k, stops[k] + k + 1
+        cut = {f: v[a:b] for f, v in columns.items()}
         cut["t"] = cut["t"] - cut["t"][0]
-        back = tr.backwards[a:b + 1].copy()
-        back[-1] = False
-        out.append(Trajectory(name=tr.name, segment=np.append(tr.segment[a:b], tr.segment[b - 1]),
-                              reverse=back if back.any() else None, **cut))
+        rev = back[a:b]
+        out.append(Trajectory(name=tr.name, segment=segment[a:b], reverse=rev if rev.any() else None, **cut))
     return out
 
 
