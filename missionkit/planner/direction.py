@@ -91,13 +91,21 @@ def search_direction(
     and the smallest bounding rectangle; with none continuous, the one that loses least pass length.
 
     `field` gives the bounding rectangle (as the paper), `work` (the area inside the headland, what the
-    robots drive) the continuity test; `tolerance` defaults to the pass spacing.
+    robots drive) the continuity test; `tolerance` defaults to the pass spacing. Rotations half a
+    turn apart cross the field on the same lines: each pair is scored once, and of equals the first
+    is taken.
     """
     tol = spacing if tolerance is None else tolerance
     angles = np.arange(step_deg, 360.0 + step_deg / 2, step_deg)
     c = field.centroid
     origin = (float(c.x), float(c.y))
-    sc = score_rotations(field, work, spacing, tol, angles, origin)
+    half = angles[: len(angles) // 2]
+    if len(angles) % 2 == 0 and np.allclose(angles[len(half):], half + 180.0):
+        h = score_rotations(field, work, spacing, tol, half, origin)
+        sc = RotationScores(angles, *(np.tile(v, 2) for v in (h.rect_area_m2, h.long_side_y, h.discontinuous_passes,
+                                                             h.lost_length_m)))
+    else:
+        sc = score_rotations(field, work, spacing, tol, angles, origin)
     ok = sc.long_side_y & (sc.discontinuous_passes == 0)
     area = np.round(sc.rect_area_m2 / sc.rect_area_m2.max(), 9)
     if ok.any():
