@@ -56,3 +56,36 @@ def test_many_short_paths_sampled_at_once_are_each_as_sampled_alone(turns):
         for field in ("x", "y", "heading", "curvature", "speed", "t"):
             np.testing.assert_allclose(getattr(got, field), getattr(alone, field), atol=1e-9, err_msg=field)
         np.testing.assert_allclose((got.x[-1], got.y[-1]), leg.end[:2], atol=1e-9)
+
+
+@settings(max_examples=40, deadline=None)
+@given(length=st.floats(0.5, 40.0), frac=st.lists(st.floats(0.0, 1.0), max_size=12),
+       close=st.lists(st.floats(0.0, 2e-3), max_size=4), h=st.floats(-math.pi, math.pi))
+def test_a_straight_is_sampled_at_its_marks_and_densely_on_its_ramps(length, frac, close, h):
+    """A pass with marks (where robots start or stop working, some within a millimetre of each other
+    or of an end) gets a sample at every mark that is not within MIN_CUT_M of an end or of the cut
+    before it, and every sample lies on the pass; samples are RAMP_DS_M apart where the speed ramps
+    (from rest at the start of a halted leg, down to the turn speed before the curve) and the speed
+    stays within the acceleration limit."""
+    from missionkit.planner.sampling import MIN_CUT_M, RAMP_DS_M, route_trajectory
+    marks = sorted({length * f for f in frac} | {length * frac[0] + c for c in close} if frac else set())
+    marks = tuple(m for m in marks if 0 < m < length)
+    leg = Leg("pass", (5.0, -3.0, h), tuple(line(length)), marks)
+    bend = Leg("turn", leg.end, tuple(cc_turn(2.0, 0.25, 0.05)))
+    tr = route_trajectory([leg, bend], 0.8, 2.0, 0.5, halt=("pass",))
+    on = tr.segment == tr.segment[0]
+    s = np.hypot(tr.x[on] - 5.0, tr.y[on] + 3.0)
+    assert np.all(np.diff(s) > 0) and math.isclose(s[0], 0.0, abs_tol=1e-12)
+    np.testing.assert_allclose(np.abs(np.sin(h) * (tr.x[on] - 5.0) - np.cos(h) * (tr.y[on] + 3.0)), 0.0, atol=1e-9)
+    cuts = [0.0]
+    for m in marks:
+        if MIN_CUT_M <= m <= length - MIN_CUT_M and m - cuts[-1] >= MIN_CUT_M:
+            cuts.append(m)
+    for m in cuts[1:]:
+        assert np.abs(s - m).min() < 1e-9, m
+    speed = tr.speed[on]
+    ramp = (speed < 2.0 - 1e-9)[:-1]
+    gaps = np.diff(s)
+    assert np.all(gaps[ramp & (speed[1:] < 2.0 - 1e-9)] <= RAMP_DS_M + 1e-9)
+    dv = np.diff(speed ** 2) / (2 * np.maximum(gaps, 1e-12))
+    assert np.all(np.abs(dv) <= 0.5 + 1e-6)

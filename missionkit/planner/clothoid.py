@@ -214,19 +214,22 @@ def line(length: float) -> list[Piece]:
 def sample_pieces(pieces: list[Piece], poses: np.ndarray, ds) -> dict[str, np.ndarray]:
     """Samples at most ds apart along each piece (ds may be per piece; inf gives the ends only),
     with exact positions. Returns x, y, heading, curvature, s (from the start) and piece (index)."""
-    ln = np.array([p.length for p in pieces])
-    k0 = np.array([p.k0 for p in pieces])
-    sg = np.array([p.sigma for p in pieces])
+    return sample_arrays(np.array([p.k0 for p in pieces]), np.array([p.sigma for p in pieces]),
+                         np.array([p.length for p in pieces]), np.array([p.reverse for p in pieces], bool), poses, ds)
+
+
+def sample_arrays(k0: np.ndarray, sg: np.ndarray, ln: np.ndarray, back: np.ndarray, poses: np.ndarray,
+                  ds) -> dict[str, np.ndarray]:
+    """`sample_pieces` for pieces given as arrays of start curvature, sharpness, length and reverse."""
     counts = np.maximum(np.ceil(ln / np.broadcast_to(ds, ln.shape)), 1).astype(int)
-    idx = np.repeat(np.arange(len(pieces)), counts)
+    idx = np.repeat(np.arange(len(ln)), counts)
     first = np.concatenate([[0], np.cumsum(counts)[:-1]])
     local = (np.arange(counts.sum()) - np.repeat(first, counts)) * (ln / counts)[idx]
-    back = np.array([p.reverse for p in pieces])
     dx, dy = displacement(poses[idx, 2], k0[idx], sg[idx], np.where(back[idx], -local, local))
     starts = np.concatenate([[0.0], np.cumsum(ln)])
     x = np.append(poses[idx, 0] + dx, poses[-1, 0])
     y = np.append(poses[idx, 1] + dy, poses[-1, 1])
     heading = np.append(poses[idx, 2] + k0[idx] * local + 0.5 * sg[idx] * local**2, poses[-1, 2])
-    curvature = np.append(k0[idx] + sg[idx] * local, pieces[-1].k1)
+    curvature = np.append(k0[idx] + sg[idx] * local, k0[-1] + sg[-1] * ln[-1])
     s = np.append(starts[idx] + local, starts[-1])
-    return {"x": x, "y": y, "heading": heading, "curvature": curvature, "s": s, "piece": np.append(idx, len(pieces) - 1)}
+    return {"x": x, "y": y, "heading": heading, "curvature": curvature, "s": s, "piece": np.append(idx, len(ln) - 1)}

@@ -158,11 +158,12 @@ def _own_points(turns: tuple[Turn, ...], offsets: np.ndarray, ds: float, own: Ow
     """Samples of the own paths (`own.paths` between the turn's ends) of the robots at `pick`,
     planned once per turn shape and moved into place."""
     xs, ys, owner = [], [], []
-    for j, turn in enumerate(turns):
-        if not turn.pieces:
-            continue
-        robots = canonical_samples(own, canonical_gap(turn.start, turn.end[:2]),
-                                   tuple(float(o) for o in offsets), ds)
+    used = [j for j, turn in enumerate(turns) if turn.pieces]
+    gaps = [canonical_gap(turns[j].start, turns[j].end[:2]) for j in used]
+    shapes = list(dict.fromkeys(gaps))
+    sampled = dict(zip(shapes, canonical_samples(own, tuple(shapes), tuple(float(o) for o in offsets), ds)))
+    for j, gap in zip(used, gaps):
+        turn, robots = turns[j], sampled[gap]
         cx = np.concatenate([robots[int(k)][0] for k in pick])
         cy = np.concatenate([robots[int(k)][1] for k in pick])
         px, py = placed(cx, cy, turn.start)

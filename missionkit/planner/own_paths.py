@@ -64,6 +64,17 @@ def _placed(tr: Trajectory, end: tuple[float, float, float]) -> Trajectory:
     return dataclasses.replace(tr, x=x, y=y, heading=tr.heading + end[2] - HALF_PI)
 
 
+def _canonical_trajectories(own: OwnTurns, keys: list[tuple[float, float]], robots: tuple[float, ...],
+                            turn_speed: float, cruise: float, accel: float) -> dict[tuple[float, float], list[Trajectory]]:
+    """Every robot's own path through the canonical U-turn of every gap in `keys`, sampled from rest
+    to rest; all in one pass."""
+    paths = [canonical_paths(own, key, robots) for key in keys]
+    legs = [Leg("turn", pose, pieces) for each in paths for pose, pieces, _ in each]
+    done = rest_to_rest(legs, turn_speed, cruise, accel, [chained for each in paths for *_, chained in each])
+    n = len(robots)
+    return {key: done[k * n:(k + 1) * n] for k, key in enumerate(keys)}
+
+
 def own_path_trajectories(virtual: Trajectory, names: tuple[str, ...], offsets: np.ndarray, own: OwnTurns,
                           turn_speed: float, cruise: float, accel: float, safety_m: float
                           ) -> tuple[Trajectory, tuple[Trajectory, ...], tuple[TurnTiming, ...]]:
@@ -79,12 +90,15 @@ def own_path_trajectories(virtual: Trajectory, names: tuple[str, ...], offsets: 
     shift, nxt, rnext = 0.0, 0, 0
     solved: dict[tuple[float, float], tuple[list[Trajectory], object]] = {}
     robots = tuple(float(o) for o in offsets)
+    runs = []
     for a, b in _turn_runs(virtual):
         end = (float(virtual.x[a]), float(virtual.y[a]), float(virtual.heading[a]))
-        key = canonical_gap(end, (float(virtual.x[b]), float(virtual.y[b])))
+        runs.append((a, b, end, canonical_gap(end, (float(virtual.x[b]), float(virtual.y[b])))))
+    sampled = _canonical_trajectories(own, list(dict.fromkeys(key for *_, key in runs)), robots,
+                                      turn_speed, cruise, accel)
+    for a, b, end, key in runs:
         if key not in solved:
-            here = rest_to_rest([Leg("turn", pose, pieces) for pose, pieces, _ in canonical_paths(own, key, robots)],
-                                turn_speed, cruise, accel)
+            here = sampled[key]
             hints = tuple(reversed([timed for _, timed in solved.values() if timed is not None]))
             solved[key] = (here, schedule(here, safety_m, hints))
         canonical, plan = solved[key]

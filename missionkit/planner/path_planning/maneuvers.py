@@ -109,22 +109,27 @@ def canonical_paths(own: OwnTurns, gap: tuple[float, float], offsets: tuple[floa
     return tuple(out)
 
 
-@lru_cache(maxsize=1024)
-def canonical_samples(own: OwnTurns, gap: tuple[float, float], offsets: tuple[float, ...],
-                      ds: float) -> tuple[tuple[np.ndarray, np.ndarray], ...]:
-    """Every robot's own path through the canonical U-turn with this gap, sampled every `ds` (all
-    robots' pieces at once), as (x, y) per robot, its end included."""
+@lru_cache(maxsize=256)
+def canonical_samples(own: OwnTurns, gaps: tuple[tuple[float, float], ...], offsets: tuple[float, ...],
+                      ds: float) -> tuple[tuple[tuple[np.ndarray, np.ndarray], ...], ...]:
+    """Per gap, every robot's own path through the canonical U-turn with that gap, sampled every
+    `ds` (all gaps' and robots' pieces at once), as (x, y) per robot, its end included."""
     pieces, starts, ends, counts = [], [], [], []
-    for pose, path, chained in canonical_paths(own, gap, offsets):
-        pieces += path
-        starts.append(chained[:-1])
-        ends.append(chained[-1])
-        counts.append(len(path))
+    for gap in gaps:
+        for pose, path, chained in canonical_paths(own, gap, offsets):
+            pieces += path
+            starts.append(chained[:-1])
+            ends.append(chained[-1])
+            counts.append(len(path))
+    if not pieces:
+        return tuple(() for _ in gaps)
     smp = sample_pieces(pieces, np.vstack(starts + [ends[-1][None, :]]), ds)
     robot = np.repeat(np.arange(len(counts)), counts)[smp["piece"][:-1]]
     cut = np.searchsorted(robot, np.arange(len(counts) + 1))
-    return tuple((np.append(smp["x"][a:b], e[0]), np.append(smp["y"][a:b], e[1]))
-                 for a, b, e in zip(cut[:-1], cut[1:], ends))
+    each = [(np.append(smp["x"][a:b], e[0]), np.append(smp["y"][a:b], e[1]))
+            for a, b, e in zip(cut[:-1], cut[1:], ends)]
+    n = len(offsets)
+    return tuple(tuple(each[k * n:(k + 1) * n]) for k in range(len(gaps)))
 
 
 def path_end(pose: tuple[float, float, float], pieces: tuple[Piece, ...]) -> np.ndarray:
