@@ -84,10 +84,9 @@ def own_path_trajectories(virtual: Trajectory, names: tuple[str, ...], offsets: 
     is stretched to the fleet's turn time (a reference only). Raises InputError when no start times
     keep the robots apart in some turn."""
     offset = [offset_trajectory(virtual, n, float(o)) for n, o in zip(names, offsets)]
-    parts: list[list[dict]] = [[] for _ in names]
     vparts: list[dict] = []
     timings = []
-    shift, nxt, rnext = 0.0, 0, 0
+    shift, nxt = 0.0, 0
     solved: dict[tuple[float, float], tuple[list[Trajectory], object]] = {}
     robots = tuple(float(o) for o in offsets)
     runs = []
@@ -96,28 +95,18 @@ def own_path_trajectories(virtual: Trajectory, names: tuple[str, ...], offsets: 
         runs.append((a, b, end, canonical_gap(end, (float(virtual.x[b]), float(virtual.y[b])))))
     sampled = _canonical_trajectories(own, list(dict.fromkeys(key for *_, key in runs)), robots,
                                       turn_speed, cruise, accel)
+    turns = []
     for a, b, end, key in runs:
         if key not in solved:
             here = sampled[key]
             hints = tuple(reversed([timed for _, timed in solved.values() if timed is not None]))
             solved[key] = (here, schedule(here, safety_m, hints))
         canonical, plan = solved[key]
-        paths = [_placed(tr, end) for tr in canonical]
         if plan is None:
             raise InputError(f"{own.name}: in the U-turn at ({end[0]:.1f}, {end[1]:.1f}) a robot's path runs "
                              "through where another waits: no start times keep them apart")
         t0 = float(virtual.t[a]) + shift
-        for k, (tr, path, tau) in enumerate(zip(offset, paths, plan.delays_s)):
-            parts[k].append(_slice(tr, rnext, a + 1, shift))
-            if tau > 0:
-                parts[k].append(_hold(tr, a, t0 + tau))
-            parts[k].append(_slice(path, 1, len(path.t), t0 + tau))
-            if tau + path.t[-1] < plan.duration_s - 1e-9:
-                parts[k].append(_hold(path, len(path.t) - 1, t0 + plan.duration_s))
-            last = parts[k][-1]
-            for key in ("x", "y", "heading", "curvature", "segment"):
-                last[key] = last[key].copy()
-                last[key][-1] = getattr(tr, key)[b]
+        turns.append(_Turn(a, b, end, canonical, plan, t0, shift))
         formation_s = float(virtual.t[b] - virtual.t[a])
         stretch = plan.duration_s / formation_s if formation_s > 0 else 1.0
         vpart = _slice(virtual, nxt, b, shift)
@@ -127,7 +116,81 @@ def own_path_trajectories(virtual: Trajectory, names: tuple[str, ...], offsets: 
         vparts.append(vpart)
         timings.append(TurnTiming(t0, plan.duration_s, plan.delays_s))
         shift += plan.duration_s - formation_s
-        nxt, rnext = b, b + 1
+        nxt = b
     vparts.append(_slice(virtual, nxt, len(virtual.t), shift))
-    robots = tuple(_joined(names[k], parts[k] + [_slice(tr, rnext, len(tr.t), shift)]) for k, tr in enumerate(offset))
-    return _joined(virtual.name, vparts), robots, tuple(timings)
+    moved = tuple(_robot_trajectory(names[k], k, tr, turns, shift) for k, tr in enumerate(offset))
+    return _joined(virtual.name, vparts), moved, tuple(timings)
+
+
+@dataclass(frozen=True)
+class _Turn:
+    """One U-turn of the route as the robots drive it: its first and past-last virtual samples, the
+    pass end it starts from, every robot's canonical path and the schedule, when the fleet stopped
+    (plan time) and how far the plan's clock had moved on from the virtual robot's by then."""
+
+    a: int
+    b: int
+    end: tuple[float, float, float]
+    canonical: list
+    plan: object
+    t0: float
+    shift: float
+
+
+def _robot_trajectory(name: str, k: int, tr: Trajectory, turns: list[_Turn], shift_end: float) -> Trajectory:
+    """Robot k's whole trajectory: its parallel curve `tr` outside the U-turns (its clock moved on by
+    each turn's delay), and in every turn at rest at its pass end until its start, its own path moved
+    into place and at rest at its next pass start until the fleet sets off; the path's last sample is
+    the next pass's first. Gathered from the sources at once, every field alike."""
+    n, count = len(tr.t), len(turns)
+    a = np.array([u.a for u in turns], int)
+    b = np.array([u.b for u in turns], int)
+    tau = np.array([u.plan.delays_s[k] for u in turns])
+    dur = np.array([u.plan.duration_s for u in turns])
+    t0 = np.array([u.t0 for u in turns])
+    paths = [u.canonical[k] for u in turns]
+    sizes = np.array([len(p.t) - 1 for p in paths], int)
+    owner = np.repeat(np.arange(count), sizes)
+    ex, ey, eh = (np.array([u.end[i] for u in turns]) for i in range(3))
+    phi = eh - HALF_PI
+    c, s = np.cos(phi)[owner], np.sin(phi)[owner]
+    px = np.concatenate([p.x[1:] for p in paths]) if count else np.zeros(0)
+    py = np.concatenate([p.y[1:] for p in paths]) if count else np.zeros(0)
+    path = {"x": ex[owner] + c * px - s * py, "y": ey[owner] + s * px + c * py,
+            "heading": np.concatenate([p.heading[1:] for p in paths]) + eh[owner] - HALF_PI if count else np.zeros(0)}
+    for f in ("curvature", "speed", "segment"):
+        path[f] = np.concatenate([getattr(p, f)[1:] for p in paths]) if count else np.zeros(0)
+    path["reverse"] = np.concatenate([p.backwards[1:] for p in paths]) if count else np.zeros(0, bool)
+    path["t"] = np.concatenate([p.t[1:] for p in paths]) + (t0 + tau)[owner] if count else np.zeros(0)
+    last = np.cumsum(sizes) - 1
+    finish = tau + np.array([p.t[-1] for p in paths]) if count else np.zeros(0)
+    late = finish < dur - 1e-9
+    wait = tau > 0
+    hold = {"x": np.concatenate([tr.x[a], path["x"][last]]), "y": np.concatenate([tr.y[a], path["y"][last]]),
+            "heading": np.concatenate([tr.heading[a], path["heading"][last]]), "curvature": np.zeros(2 * count),
+            "speed": np.zeros(2 * count), "t": np.concatenate([t0 + tau, t0 + dur]),
+            "segment": np.full(2 * count, TURN), "reverse": np.zeros(2 * count, bool)}
+    shift = np.zeros(n)
+    starts = np.concatenate([[0], b + 1])
+    for j, u in enumerate(turns):
+        shift[starts[j]:] = u.shift
+    shift[starts[-1]:] = shift_end
+    base = {"x": tr.x, "y": tr.y, "heading": tr.heading, "curvature": tr.curvature, "speed": tr.speed,
+            "t": tr.t + shift, "segment": tr.segment, "reverse": tr.backwards}
+    patch = np.where(late, n + len(owner) + count + np.arange(count), n + last)
+    src = {f: np.concatenate([base[f], path[f], hold[f]]) for f in base}
+    for f in ("x", "y", "heading", "curvature", "segment"):
+        src[f][patch] = base[f][b]
+    blocks = []
+    for j in range(count):
+        blocks.append(np.arange(starts[j], a[j] + 1))
+        if wait[j]:
+            blocks.append(np.array([n + len(owner) + j]))
+        blocks.append(n + np.arange(last[j] - sizes[j] + 1, last[j] + 1))
+        if late[j]:
+            blocks.append(np.array([n + len(owner) + count + j]))
+    blocks.append(np.arange(starts[-1], n))
+    idx = np.concatenate(blocks)
+    out = {f: v[idx] for f, v in src.items()}
+    rev = out.pop("reverse").astype(bool)
+    return Trajectory(name=name, reverse=rev if rev.any() else None, **out)
