@@ -110,7 +110,7 @@ def fishtail(pieces: tuple[Piece, ...], poses: np.ndarray, c: Corner, clearance,
         tails = tb[:2] - tries[:, None] * ub
         lines = shapely.linestrings(np.stack([tails, np.broadcast_to(tb[:2], tails.shape)], axis=1))
         spurs_b = shapely.buffer(lines, width_m / 2, cap_style="flat")
-        score = shapely.area(shapely.difference(spurs_b, spur_a)) - shapely.area(shapely.intersection(spurs_b, spur_a))
+        score = tries * width_m - 2 * shapely.area(shapely.intersection(spurs_b, spur_a))
         k = int(np.argmax(score))
         best_b = float(tries[k]) if score[k] > 0 else 0.0
     spurs = shapely.union(spur_a, _swath(tb[:2] - best_b * ub, tb[:2], width_m))
