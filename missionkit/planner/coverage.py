@@ -2,6 +2,7 @@
 rounds), the share of the field covered, the area worked more than once, and how close robots come."""
 from __future__ import annotations
 
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from itertools import combinations
 
@@ -13,6 +14,7 @@ from missionkit.planner.timing import separation
 from missionkit.planner.trajectory import SEGMENT_KINDS, WORKED_KINDS, Trajectory
 
 _WORKED = np.array([SEGMENT_KINDS.index(k) for k in WORKED_KINDS])
+SPLIT_RUNS = 64  # worked runs from which their union is taken in two halves at once
 OVERLAP_M = 1e-6  # swaths reach this much past half the working width: neighbours overlap, never nearly touch
 
 
@@ -42,18 +44,35 @@ def worked_runs(traj: Trajectory) -> list[tuple[str, np.ndarray]]:
     return runs
 
 
-def swaths(trajs: list[Trajectory], width_m: float) -> list[tuple[str, BaseGeometry]]:
+def _buffered(runs: list[np.ndarray], width_m: float) -> np.ndarray:
     """Each worked run buffered by half the working width (and OVERLAP_M), square-ended. Side by
     side, neighbours' swath edges would otherwise lie within rounding of each other, which sends
     GEOS's union to its slow robust fallback (4-5x slower); the areas grow by 1e-6 m² per metre of
     edge."""
-    runs = [(kind, pts) for t in trajs for kind, pts in worked_runs(t) if len(pts) >= 2]
-    if not runs:
-        return []
-    lines = shapely.linestrings(np.concatenate([pts for _, pts in runs]),
-                                indices=np.repeat(np.arange(len(runs)), [len(pts) for _, pts in runs]))
-    buffered = shapely.buffer(lines, width_m / 2 + OVERLAP_M, cap_style="flat", quad_segs=2)
-    return [(kind, g) for (kind, _), g in zip(runs, buffered)]
+    lines = shapely.linestrings(np.concatenate(runs), indices=np.repeat(np.arange(len(runs)), [len(p) for p in runs]))
+    return shapely.buffer(lines, width_m / 2 + OVERLAP_M, cap_style="flat", quad_segs=2)
+
+
+def _worked(runs: list[np.ndarray], width_m: float) -> tuple[np.ndarray, BaseGeometry]:
+    """The runs' swaths and their union, in two halves (split by x) at once where there are
+    SPLIT_RUNS or more: GEOS lets go of Python's lock, so a second core halves the wait."""
+    if len(runs) < SPLIT_RUNS:
+        geoms = _buffered(runs, width_m)
+        return geoms, shapely.union_all(geoms)
+    order = np.argsort([float(p[:, 0].mean()) for p in runs], kind="stable")
+    halves = [order[: len(order) // 2], order[len(order) // 2:]]
+
+    def work(half: np.ndarray) -> tuple[np.ndarray, BaseGeometry]:
+        geoms = _buffered([runs[k] for k in half], width_m)
+        return geoms, shapely.union_all(geoms)
+
+    with ThreadPoolExecutor(max_workers=1) as pool:
+        west = pool.submit(work, halves[0])
+        east = work(halves[1])
+        west = west.result()
+    geoms = np.empty(len(runs), dtype=object)
+    geoms[halves[0]], geoms[halves[1]] = west[0], east[0]
+    return geoms, shapely.union(west[1], east[1])
 
 
 def min_separation(trajs: list[Trajectory]) -> float:
@@ -72,17 +91,17 @@ def min_separation(trajs: list[Trajectory]) -> float:
 def coverage(field: BaseGeometry, trajs: list[Trajectory], width_m: float, apart: bool = True) -> Coverage:
     """Coverage of the field by the worked segments of every robot, and the overlap; and how close
     the robots come (`apart`; None when not asked for)."""
-    parts = swaths(trajs, width_m)
-    geoms = np.array([g for _, g in parts], dtype=object)
+    runs = [(kind, pts) for t in trajs for kind, pts in worked_runs(t) if len(pts) >= 2]
+    geoms, union = _worked([pts for _, pts in runs], width_m) if runs else (np.zeros(0, object), shapely.Polygon())
     areas = shapely.area(geoms) if len(geoms) else np.zeros(0)
     if len(geoms):
         shapely.prepare(field)
         out = ~shapely.contains(field, geoms)
         areas[out] = shapely.area(shapely.intersection(geoms[out], field))
-    union = shapely.intersection(shapely.union_all(geoms), field) if len(geoms) else shapely.Polygon()
+    union = shapely.intersection(union, field) if len(geoms) else shapely.Polygon()
     total = float(areas.sum())
     by_kind: dict[str, float] = {}
-    for (kind, _), a in zip(parts, areas):
+    for (kind, _), a in zip(runs, areas):
         by_kind[kind] = by_kind.get(kind, 0.0) + float(a)
     area = float(field.area)
     return Coverage(
