@@ -425,3 +425,44 @@ def test_a_straight_longer_than_the_region_is_measured_at_its_ends():
         assert worst[0] == pytest.approx(1e8 - 167.5, rel=1e-6)
     inside = check.segments(np.array([[10.0, 10.0]]), np.array([[150.0, 10.0]]))
     assert inside[0] == 0.0
+
+
+@settings(max_examples=60, deadline=None)
+@given(ring=star_rings(), seed=st.integers(0, 2**32 - 1), radius=st.floats(5.0, 90.0),
+       count=st.integers(1, 300), jumble=st.booleans())
+def test_clearance_checks_equal_the_point_by_point_answer(ring, seed, radius, count, jumble):
+    """The clearance checks first test whole polylines through the samples; whatever they skip,
+    they must give each sample's exact value: every robot's distance outside its room (the worst
+    robot's), and within_reach's depth inside the region, for paths inside, leaving, and in any order."""
+    from missionkit.planner.clearance import fleet_clearance
+    from missionkit.planner.headland_generator.paths import within_reach
+    from missionkit.planner.layout import clearance_violation
+
+    rng = np.random.default_rng(seed)
+    region = Polygon(ring)
+    inner = region.buffer(-0.5)
+    offsets = np.array([-1.5, -0.5, 0.5, 1.5])
+    h = np.cumsum(rng.normal(0.0, 0.2, count)) + rng.uniform(0, 2 * math.pi)
+    step = rng.uniform(0.05, 2.0)
+    start = rng.uniform(-radius, radius, 2) * 0.5
+    x = start[0] + np.cumsum(step * np.cos(h))
+    y = start[1] + np.cumsum(step * np.sin(h))
+    if jumble:
+        order = rng.permutation(count)
+        x, y, h = x[order], y[order], h[order]
+
+    def outside(geom, px, py):
+        d = shapely.distance(geom, shapely.points(px, py))
+        return np.where(shapely.contains_xy(geom, px, py), 0.0, d)
+
+    px = x[None, :] - offsets[:, None] * np.sin(h)[None, :]
+    py = y[None, :] + offsets[:, None] * np.cos(h)[None, :]
+    expected = np.max([outside(inner, px[k], py[k]) for k in range(len(offsets))], axis=0)
+    clear = fleet_clearance(inner, offsets)
+    assert np.array_equal(clear(x, y, h), expected)
+    reach = 12.0
+    deep = region.buffer(-reach, join_style="mitre", mitre_limit=10.0)
+    if not deep.is_empty:
+        depth = np.where(shapely.contains_xy(deep, x, y), shapely.distance(deep.boundary, shapely.points(x, y)), 0.0)
+        assert np.array_equal(within_reach(region, reach, clear)(x, y, h), np.maximum(expected, depth))
+    assert clearance_violation(inner, x, y) == float(outside(inner, x, y).max())

@@ -18,13 +18,18 @@ def fleet_clearance(inner: BaseGeometry, offsets: np.ndarray):
     offsets = np.asarray(offsets, float)
 
     def violation(x: np.ndarray, y: np.ndarray, heading: np.ndarray) -> np.ndarray:
-        px = (x[None, :] - offsets[:, None] * np.sin(heading)[None, :]).ravel()
-        py = (y[None, :] + offsets[:, None] * np.cos(heading)[None, :]).ravel()
-        out = np.zeros(len(px))
-        inside = shapely.contains_xy(inner, px, py)
-        if not inside.all():
-            out[~inside] = shapely.distance(inner, shapely.points(px[~inside], py[~inside]))
-        return out.reshape(len(offsets), -1).max(axis=0)
+        px = x[None, :] - offsets[:, None] * np.sin(heading)[None, :]
+        py = y[None, :] + offsets[:, None] * np.cos(heading)[None, :]
+        out = np.zeros(px.shape)
+        todo = ~covered_polylines(inner, px, py)
+        if todo.any():
+            qx, qy = px[todo], py[todo]
+            inside = shapely.contains_xy(inner, qx, qy)
+            if not inside.all():
+                part = np.zeros(qx.shape)
+                part[~inside] = shapely.distance(inner, shapely.points(qx[~inside], qy[~inside]))
+                out[todo] = part
+        return out.max(axis=0)
 
     def segments(a: np.ndarray, b: np.ndarray) -> np.ndarray:
         """The same for whole straights of the fleet centre a -> b (rows): exact where every robot's
@@ -35,6 +40,17 @@ def fleet_clearance(inner: BaseGeometry, offsets: np.ndarray):
     x0, y0, x1, y1 = inner.bounds if not inner.is_empty else (0.0, 0.0, 0.0, 0.0)
     violation.extent = math.hypot(x1 - x0, y1 - y0)
     return violation
+
+
+def covered_polylines(region: BaseGeometry, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Per row of points (x, y: (rows, k)), whether `region` covers the polyline through them, so
+    every point of it: one line test per row costs less than a point test per point. Rows of fewer
+    than two points are reported as not covered, to be tested point by point."""
+    rows, k = x.shape
+    if k < 2 or rows == 0:
+        return np.zeros(rows, bool)
+    lines = shapely.linestrings(np.stack([x, y], axis=2))
+    return shapely.covers(region, lines)
 
 
 def _all_cover(region: BaseGeometry, a: np.ndarray, b: np.ndarray, offsets: np.ndarray) -> np.ndarray:

@@ -444,7 +444,11 @@ def plan_layout(field: BaseGeometry, name: str, direction: Direction, spacing: f
 
 
 def clearance_violation(inner: BaseGeometry, x: np.ndarray, y: np.ndarray) -> float:
-    """How far the worst sample lies outside `inner` (0 when all are inside)."""
+    """How far the worst sample lies outside `inner` (0 when all are inside). The polyline through
+    the samples is tested first: where `inner` covers it, it covers every sample, and one covers
+    test of a line costs a quarter of a point test per sample."""
+    if len(x) >= 2 and shapely.covers(inner, shapely.linestrings(x, y)):
+        return 0.0
     inside = shapely.contains_xy(inner, x, y)
     if inside.all():
         return 0.0

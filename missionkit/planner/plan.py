@@ -515,6 +515,7 @@ def plan(field: Field, fleet: Fleet, headland_m: float | None = None) -> FleetPl
     split = decompose(field.polygon, spacing, lambda p: whole if p.equals(field.polygon) else search(p), spacing)
     stepped = cut_at_steps(split, spacing)
     inner = field.polygon.buffer(-d / 2 + 1e-6)
+    shapely.prepare(inner)
     safety = 0.02
     for _ in range(4):
         tried = _routes(split, stepped, field, fleet, dyn, cruise, requested, first, safety, whole)

@@ -39,6 +39,8 @@ def within_reach(region: BaseGeometry, reach: float, clearance):
 
     def violation(x: np.ndarray, y: np.ndarray, heading: np.ndarray) -> np.ndarray:
         out = clearance(x, y, heading)
+        if len(x) >= 2 and not shapely.intersects(deep, shapely.linestrings(x, y)):
+            return out
         inside = shapely.contains_xy(deep, x, y)
         if inside.any():
             out = out.copy()
