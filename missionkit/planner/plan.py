@@ -5,6 +5,8 @@ import dataclasses
 import math
 from collections import Counter
 from collections.abc import Iterator
+from concurrent.futures import Future, ThreadPoolExecutor
+from contextlib import contextmanager
 from dataclasses import dataclass
 
 import numpy as np
@@ -22,7 +24,8 @@ from missionkit.fleet import Fleet
 from missionkit.planner.direction import Direction, search_direction
 from missionkit.planner.formation import (RobotCheck, TurnDynamics, check_robot, label_work, offset_trajectory,
                                           own_turn_dynamics, realigned_trajectory, turn_dynamics)
-from missionkit.planner.headland_generator import Headland, headland_for, ring_regions
+from missionkit.planner.headland_generator import Headland, headland_for, ring_regions, sweeps
+from missionkit.planner.headland_generator.rounds import EXTRA_ROUNDS, MAX_ROUNDS
 from missionkit.planner.headland_generator.paths import round_loops
 from missionkit.planner.clothoid import Piece
 from missionkit.planner.coverage import coverage
@@ -50,6 +53,7 @@ TRANSIT_TRIES = 1  # transits tried per pair of cells at most, when backtracking
 STRIP_REACH = 1.0  # the same for strips along one direction, whose pass grids do not line up
 FISHTAIL_AUTO_SHARE = 0.25  # corners: auto makes a fishtail where it works this many fleet widths squared more
 FISHTAIL_MIN_GAIN_M2 = 0.5  # corners: fishtail makes one wherever it works this much more
+SWEEP_GUESS = 3.0  # pass ends lie up to this many headland estimates deep (2-3 on F1-F6): sweeps worked out ahead
 RING_MARGIN_M = 2e-3  # headland rounds keep this far inside: a ring is checked every 0.25 m and bulges between samples
 
 
@@ -161,6 +165,21 @@ def uturn_dynamics(fleet: Fleet, dyn: TurnDynamics) -> tuple[TurnDynamics, bool,
     return udyn, True, None
 
 
+@contextmanager
+def _sweeps_ahead(area: BaseGeometry, spacing: float, dyn: TurnDynamics, first: float,
+                  wanted: bool) -> Iterator[Future | None]:
+    """The area's headland `sweeps` worked out on a second thread while the passes are planned (they
+    do not depend on them; GEOS lets go of Python's lock), on a copy of the area: shapes are not
+    shared between threads. Rounds as deep as pass ends usually lie (SWEEP_GUESS headland
+    estimates) and then EXTRA_ROUNDS; `headland_for` adds any it needs beyond. None when not `wanted`."""
+    if not wanted:
+        yield None
+        return
+    rounds = min(MAX_ROUNDS, math.ceil(SWEEP_GUESS * first / spacing - 1e-9) + EXTRA_ROUNDS)
+    with ThreadPoolExecutor(max_workers=1) as pool:
+        yield pool.submit(sweeps, shapely.from_wkb(shapely.to_wkb(area)), spacing, 1 / dyn.curvature_1_m, rounds)
+
+
 def _rounds_to_fill(cell: BaseGeometry, width: float) -> int:
     """Rounds of `width` that reach the middle of a cell (its inscribed circle's centre)."""
     centre = polylabel(cell, tolerance=0.1)
@@ -224,19 +243,21 @@ def _plan_cell(cell: Polygon, direction: Direction, label: str, fleet: Fleet, dy
     kappa, sigma = dyn.curvature_1_m, dyn.sharpness_1_m2
     notes: list[str] = []
     udyn, rigid, own = uturn_dynamics(fleet, dyn)
-    try:
-        layout = plan_layout(cell, label, direction, spacing, udyn, fleet.plan.turn, cruise, offsets, d / 2,
-                             requested, first, safety, rigid=rigid, own=own)
-    except InputError as e:
-        if requested is not None:
-            raise
-        layout = None
-        notes.append(f"{e}: worked in headland rounds instead")
+    with _sweeps_ahead(cell, spacing, dyn, first, fleet.plan.work_headland) as ahead:
+        try:
+            layout = plan_layout(cell, label, direction, spacing, udyn, fleet.plan.turn, cruise, offsets, d / 2,
+                                 requested, first, safety, rigid=rigid, own=own)
+        except InputError as e:
+            if requested is not None:
+                raise
+            layout = None
+            notes.append(f"{e}: worked in headland rounds instead")
+        known = ahead.result() if ahead is not None and layout is not None else None
     legs: list[Leg] = []
     if layout is not None:
         ends = np.concatenate([layout.endpoints(float(o)).reshape(-1, 2) for o in offsets])
-        headland = headland_for(cell, spacing, ends, layout.working_area, 1 / dyn.curvature_1_m) if fleet.plan.work_headland \
-            else Headland(cell, spacing, 0, cell)
+        headland = headland_for(cell, spacing, ends, layout.working_area, 1 / dyn.curvature_1_m, known) \
+            if fleet.plan.work_headland else Headland(cell, spacing, 0, cell)
         legs = mainland_legs(layout, work_marks(layout, offsets, headland.mainland))
     else:
         headland = Headland(cell, spacing, _rounds_to_fill(cell, spacing), Polygon())
@@ -317,13 +338,15 @@ def _shared_headland(split, field: Field, fleet: Fleet, dyn: TurnDynamics, cruis
     offsets = np.asarray(fleet.offsets_m)
     grown = [c.buffer(spacing * reach, join_style="mitre").intersection(field.polygon) for c, _ in split]
     udyn, rigid, own = uturn_dynamics(fleet, dyn)
-    layouts = [plan_layout(r, f"{field.name} cell {k + 1}", direction, spacing, udyn, fleet.plan.turn, cruise,
-                           offsets, d / 2, requested, first, safety, room=field.polygon, rigid=rigid, own=own)
-               for k, (r, (_, direction)) in enumerate(zip(grown, split))]
+    with _sweeps_ahead(field.polygon, spacing, dyn, first, fleet.plan.work_headland) as ahead:
+        layouts = [plan_layout(r, f"{field.name} cell {k + 1}", direction, spacing, udyn, fleet.plan.turn, cruise,
+                               offsets, d / 2, requested, first, safety, room=field.polygon, rigid=rigid, own=own)
+                   for k, (r, (_, direction)) in enumerate(zip(grown, split))]
+        known = ahead.result() if ahead is not None else None
     if fleet.plan.work_headland:
         ends = np.concatenate([lay.endpoints(float(o)).reshape(-1, 2) for lay in layouts for o in offsets])
         headland = headland_for(field.polygon, spacing, ends, shapely.union_all([lay.working_area for lay in layouts]),
-                                1 / dyn.curvature_1_m)
+                                1 / dyn.curvature_1_m, known)
     else:
         headland = Headland(field.polygon, spacing, 0, field.polygon)
     cells = []
