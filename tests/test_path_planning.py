@@ -433,7 +433,8 @@ def test_a_straight_longer_than_the_region_is_measured_at_its_ends():
 def test_clearance_checks_equal_the_point_by_point_answer(ring, seed, radius, count, jumble):
     """The clearance checks first test whole polylines through the samples; whatever they skip,
     they must give each sample's exact value: every robot's distance outside its room (the worst
-    robot's), and within_reach's depth inside the region, for paths inside, leaving, and in any order."""
+    robot's), the first sample further out than a tolerance, and within_reach's depth inside the
+    region, for paths inside, leaving, and in any order."""
     from missionkit.planner.clearance import fleet_clearance
     from missionkit.planner.headland_generator.paths import within_reach
     from missionkit.planner.layout import clearance_violation
@@ -460,6 +461,9 @@ def test_clearance_checks_equal_the_point_by_point_answer(ring, seed, radius, co
     expected = np.max([outside(inner, px[k], py[k]) for k in range(len(offsets))], axis=0)
     clear = fleet_clearance(inner, offsets)
     assert np.array_equal(clear(x, y, h), expected)
+    for tolerance in (0.0, 1e-9, 0.3):
+        over = np.flatnonzero(expected > tolerance)
+        assert clear.first_over(x, y, h, tolerance) == (int(over[0]) if len(over) else None)
     reach = 12.0
     deep = region.buffer(-reach, join_style="mitre", mitre_limit=10.0)
     if not deep.is_empty:

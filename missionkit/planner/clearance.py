@@ -10,6 +10,8 @@ from shapely.geometry.base import BaseGeometry
 
 from missionkit.planner.path_planning.ring import FINE_DS_M, FIT_DS_M, segment_points
 
+FIRST_BATCH = 8  # samples measured at a time when looking for the first one outside
+
 
 def fleet_clearance(inner: BaseGeometry, offsets: np.ndarray):
     """Clearance check for the fleet centre at (x, y, heading): how far the worst robot (at one of
@@ -31,12 +33,30 @@ def fleet_clearance(inner: BaseGeometry, offsets: np.ndarray):
                 out[todo] = part
         return out.max(axis=0)
 
+    def first_over(x: np.ndarray, y: np.ndarray, heading: np.ndarray, tolerance: float) -> int | None:
+        """The first sample at which `violation` exceeds `tolerance` (None: at none), measuring the
+        distance only where a robot is not inside, from the first such sample on until one is over."""
+        px = x[None, :] - offsets[:, None] * np.sin(heading)[None, :]
+        py = y[None, :] + offsets[:, None] * np.cos(heading)[None, :]
+        inside = np.ones(px.shape, bool)
+        todo = ~covered_polylines(inner, px, py)
+        if todo.any():
+            inside[todo] = shapely.contains_xy(inner, px[todo], py[todo])
+        out = np.flatnonzero(~inside.all(axis=0))
+        for k in range(0, len(out), FIRST_BATCH):
+            cand = out[k:k + FIRST_BATCH]
+            over = np.flatnonzero(violation(x[cand], y[cand], heading[cand]) > tolerance)
+            if len(over):
+                return int(cand[over[0]])
+        return None
+
     def segments(a: np.ndarray, b: np.ndarray) -> np.ndarray:
         """The same for whole straights of the fleet centre a -> b (rows): exact where every robot's
         straight lies inside, sampled where one does not."""
         return sampled_where(violation, a, b, ~_all_cover(inner, a, b, offsets))
 
     violation.segments = segments
+    violation.first_over = first_over
     x0, y0, x1, y1 = inner.bounds if not inner.is_empty else (0.0, 0.0, 0.0, 0.0)
     violation.extent = math.hypot(x1 - x0, y1 - y0)
     return violation

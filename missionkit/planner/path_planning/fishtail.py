@@ -53,10 +53,16 @@ def reach(clearance, pose: np.ndarray, sign: float, longest: float) -> float:
     d = np.arange(0.0, longest + REACH_DS_M / 2, REACH_DS_M)
     x = pose[0] + sign * d * math.cos(pose[2])
     y = pose[1] + sign * d * math.sin(pose[2])
-    bad = np.flatnonzero(clearance(x, y, np.full(len(d), pose[2])) > REACH_TOL_M)
-    if not len(bad):
+    h = np.full(len(d), pose[2])
+    first_over = getattr(clearance, "first_over", None)
+    if first_over is not None:
+        bad = first_over(x, y, h, REACH_TOL_M)
+    else:
+        over = np.flatnonzero(clearance(x, y, h) > REACH_TOL_M)
+        bad = int(over[0]) if len(over) else None
+    if bad is None:
         return float(d[-1])
-    return float(d[bad[0] - 1]) if bad[0] > 0 else 0.0
+    return float(d[bad - 1]) if bad > 0 else 0.0
 
 
 def _swath(a: np.ndarray, b: np.ndarray, width: float):
