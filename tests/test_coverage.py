@@ -16,18 +16,19 @@ from missionkit.planner.trajectory import SEGMENT_KINDS, polyline
 
 @settings(max_examples=15, deadline=None)
 @given(n=st.integers(2, 2 * SPLIT_RUNS), length=st.floats(5.0, 300.0), d=st.floats(0.5, 4.0),
-       angle=st.floats(0.0, 180.0), seed=st.integers(0, 2**16))
-def test_side_by_side_passes_tile_the_field_exactly(n, length, d, angle, seed):
-    """n runs d apart from one base line (of differing lengths, passes and headland runs taking
-    turns), each worked d wide, in a field that holds them all: the covered area is each run's
-    d·L (each swath reaching OVERLAP_M past its edges) less the slivers where neighbours overlap,
-    which are what is worked twice, and each kind's area is its runs', whether the union is taken
-    whole or in halves (n of SPLIT_RUNS or more) and in whatever order the runs come."""
+       angle=st.floats(0.0, 180.0), seed=st.integers(0, 2**16), mixed=st.booleans())
+def test_side_by_side_passes_tile_the_field_exactly(n, length, d, angle, seed, mixed):
+    """n runs d apart from one base line (of differing lengths; all passes, or passes and headland
+    runs taking turns), each worked d wide, in a field that holds them all: the covered area is each
+    run's d·L (each swath reaching OVERLAP_M past its edges) less the slivers where neighbours
+    overlap, which are what is worked twice, and each kind's area is its runs', whether the union is
+    taken whole, by kind or in halves (n of SPLIT_RUNS or more) and in whatever order the runs come."""
     order = np.random.default_rng(seed).permutation(n)
     a = math.radians(angle)
     u, v = np.array([math.cos(a), math.sin(a)]), np.array([-math.sin(a), math.cos(a)])
     runs = length * (0.5 + (np.arange(n) % 7) / 7)
-    kinds = np.where(np.arange(n) % 2 == 0, SEGMENT_KINDS.index("pass"), SEGMENT_KINDS.index("headland"))
+    headland = mixed & (np.arange(n) % 2 == 1)
+    kinds = np.where(headland, SEGMENT_KINDS.index("headland"), SEGMENT_KINDS.index("pass"))
     trajs = []
     for k in order:
         start = (k + 0.5) * d * v
@@ -39,6 +40,6 @@ def test_side_by_side_passes_tile_the_field_exactly(n, length, d, angle, seed):
     each = runs * (d + 2 * OVERLAP_M)
     assert math.isclose(cov.worked_m2, each.sum() - twice, rel_tol=1e-9)
     assert math.isclose(cov.overlap_m2, twice, rel_tol=1e-3, abs_tol=1e-7)
-    assert math.isclose(cov.by_kind_m2["pass"], each[0::2].sum(), rel_tol=1e-9)
-    assert math.isclose(cov.by_kind_m2.get("headland", 0.0), each[1::2].sum(), rel_tol=1e-9)
+    assert math.isclose(cov.by_kind_m2["pass"], each[~headland].sum(), rel_tol=1e-9)
+    assert math.isclose(cov.by_kind_m2.get("headland", 0.0), each[headland].sum(), rel_tol=1e-9)
     assert math.isclose(cov.field, cov.worked_m2 / field.area, rel_tol=1e-12)

@@ -14,7 +14,7 @@ from missionkit.planner.timing import separation
 from missionkit.planner.trajectory import SEGMENT_KINDS, WORKED_KINDS, Trajectory
 
 _WORKED = np.array([SEGMENT_KINDS.index(k) for k in WORKED_KINDS])
-SPLIT_RUNS = 64  # worked runs from which their union is taken in two halves at once
+SPLIT_RUNS = 64  # worked runs from which their union is taken in two groups at once
 OVERLAP_M = 1e-6  # swaths reach this much past half the working width: neighbours overlap, never nearly touch
 
 
@@ -53,26 +53,42 @@ def _buffered(runs: list[np.ndarray], width_m: float) -> np.ndarray:
     return shapely.buffer(lines, width_m / 2 + OVERLAP_M, cap_style="flat", quad_segs=2)
 
 
-def _worked(runs: list[np.ndarray], width_m: float) -> tuple[np.ndarray, BaseGeometry]:
-    """The runs' swaths and their union, in two halves (split by x) at once where there are
-    SPLIT_RUNS or more: GEOS lets go of Python's lock, so a second core halves the wait."""
+def _groups(runs: list[np.ndarray], kinds: list[str]) -> list[np.ndarray]:
+    """The runs (indices) in two groups to unite apart: by kind where there are two (a headland
+    round's swath spans the field, and a cascaded union that mixes it with the passes' short strips
+    merges it again at every level: 1.1-1.8x slower on F1-F6), else by x (west and east halves)
+    where there are enough runs to share out."""
+    kind = np.array([SEGMENT_KINDS.index(k) for k in kinds])
+    if len(set(kind.tolist())) == 2:
+        return [np.flatnonzero(kind == k) for k in sorted(set(kind.tolist()))]
     if len(runs) < SPLIT_RUNS:
-        geoms = _buffered(runs, width_m)
-        return geoms, shapely.union_all(geoms)
+        return [np.arange(len(runs))]
     order = np.argsort([float(p[:, 0].mean()) for p in runs], kind="stable")
-    halves = [order[: len(order) // 2], order[len(order) // 2:]]
+    return [order[: len(order) // 2], order[len(order) // 2:]]
 
-    def work(half: np.ndarray) -> tuple[np.ndarray, BaseGeometry]:
-        geoms = _buffered([runs[k] for k in half], width_m)
+
+def _worked(runs: list[np.ndarray], kinds: list[str], width_m: float) -> tuple[np.ndarray, BaseGeometry]:
+    """The runs' swaths and their union, taken in two `_groups` (at once where there are SPLIT_RUNS
+    or more runs: GEOS lets go of Python's lock, so a second core shortens the wait)."""
+    groups = [g for g in _groups(runs, kinds) if len(g)]
+
+    def work(group: np.ndarray) -> tuple[np.ndarray, BaseGeometry]:
+        geoms = _buffered([runs[k] for k in group], width_m)
         return geoms, shapely.union_all(geoms)
 
-    with ThreadPoolExecutor(max_workers=1) as pool:
-        west = pool.submit(work, halves[0])
-        east = work(halves[1])
-        west = west.result()
+    if len(groups) == 1:
+        return work(groups[0])
+    if len(runs) < SPLIT_RUNS:
+        done = [work(g) for g in groups]
+    else:
+        with ThreadPoolExecutor(max_workers=1) as pool:
+            first = pool.submit(work, groups[0])
+            second = work(groups[1])
+            done = [first.result(), second]
     geoms = np.empty(len(runs), dtype=object)
-    geoms[halves[0]], geoms[halves[1]] = west[0], east[0]
-    return geoms, shapely.union(west[1], east[1])
+    for g, (part, _) in zip(groups, done):
+        geoms[g] = part
+    return geoms, shapely.union_all([u for _, u in done])
 
 
 def min_separation(trajs: list[Trajectory]) -> float:
@@ -92,7 +108,8 @@ def coverage(field: BaseGeometry, trajs: list[Trajectory], width_m: float, apart
     """Coverage of the field by the worked segments of every robot, and the overlap; and how close
     the robots come (`apart`; None when not asked for)."""
     runs = [(kind, pts) for t in trajs for kind, pts in worked_runs(t) if len(pts) >= 2]
-    geoms, union = _worked([pts for _, pts in runs], width_m) if runs else (np.zeros(0, object), shapely.Polygon())
+    geoms, union = _worked([pts for _, pts in runs], [kind for kind, _ in runs], width_m) if runs \
+        else (np.zeros(0, object), shapely.Polygon())
     areas = shapely.area(geoms) if len(geoms) else np.zeros(0)
     if len(geoms):
         shapely.prepare(field)
