@@ -108,10 +108,10 @@ def _solutions(start, goal, kappa: float, sigma: float) -> list[tuple[str, float
     def miss(t, a1, a2, br):
         th1 = a1 * t
         th2 = _second_angle(t, delta, a1, a2, br)
-        e1 = cc_turn_displacement(th1, kappa, sigma, h0)
         h_mid = h0 + th1
-        e2 = cc_turn_displacement(th2, kappa, sigma, h_mid)
-        rx, ry = dx - e1[0] - e2[0], dy - e1[1] - e2[1]
+        th1, th2, h_mid = np.broadcast_arrays(th1, th2, h_mid)
+        ex, ey = cc_turn_displacement(np.stack([th1, th2]), kappa, sigma, np.stack([np.full(th1.shape, h0), h_mid]))
+        rx, ry = dx - ex[0] - ex[1], dy - ey[0] - ey[1]
         c, s = np.cos(h_mid), np.sin(h_mid)
         return c * ry - s * rx, c * rx + s * ry
 
