@@ -252,6 +252,40 @@ def test_crossing_paths_are_timed_apart_and_a_path_through_a_waiting_robot_is_re
     assert schedule([a, go(10.0, 1.0, -math.pi / 2, 2.0)], 2.0) is None
 
 
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), n=st.integers(2, 8), gap=st.floats(0.5, 6.0))
+def test_every_pair_of_paths_that_comes_near_is_checked(seed, n, gap):
+    """The timing checks every pair of paths that comes within the safety distance (it may check
+    more: their robots then always pass)."""
+    from missionkit.planner.timing import _near
+    from missionkit.planner.trajectory import polyline
+    rng = np.random.default_rng(seed)
+    paths = []
+    for k in range(n):
+        h = np.cumsum(rng.normal(0.0, 0.4, 30)) + rng.uniform(0, 2 * math.pi)
+        xy = rng.uniform(-40, 40, 2) + np.cumsum(np.column_stack([np.cos(h), np.sin(h)]), axis=0)
+        paths.append(polyline(f"r{k}", xy, np.full(len(xy), TURN), 1.0))
+    near = _near(paths, gap)
+    assert not near.diagonal().any() and np.array_equal(near, near.T)
+    for i in range(n):
+        for j in range(i + 1, n):
+            d = LineString(np.column_stack([paths[i].x, paths[i].y])).distance(
+                LineString(np.column_stack([paths[j].x, paths[j].y])))
+            if d < gap:
+                assert near[i, j]
+
+
+def test_paths_whose_boxes_overlap_but_that_stay_apart_are_driven_at_once():
+    """Two L-shaped paths nested 5 m apart (their bounding boxes overlap): no robot waits."""
+    from missionkit.planner.clothoid import Piece
+    from missionkit.planner.sampling import Leg, route_trajectory
+    go = lambda x, y, length: route_trajectory(  # noqa: E731
+        [Leg("turn", (x, y, 0.0), (Piece(0.0, 0.0, length), *cc_turn(math.pi / 2, 0.5, 0.5), Piece(0.0, 0.0, length)))],
+        1.0, 1.0, 1.0, halt=("turn",))
+    plan_ = schedule([go(0.0, 0.0, 20.0), go(0.0, 5.0, 14.0)], 2.0)
+    assert plan_ is not None and plan_.delays_s == (0.0, 0.0)
+
+
 def test_a_turn_like_one_already_timed_keeps_its_start_times_only_where_they_stay_clear():
     """Start times of a turn already timed are kept for a turn whose paths take as long (one amount
     more for every robot), or its mirror image (robots in reverse order), when they keep the robots

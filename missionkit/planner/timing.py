@@ -11,7 +11,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import shapely
 
 from missionkit.planner.trajectory import Trajectory
 
@@ -158,10 +157,7 @@ def schedule(paths: list[Trajectory], safety: float, hints: tuple["Schedule", ..
             took, starts = (took[::-1], starts[::-1].copy()) if mirror else (took, starts)
             if np.ptp(steps - took) <= HINT_STEPS and clear(xs, ys, steps, starts, safety):
                 return _timed(paths, _sooner(xs, ys, steps, starts, safety) if mirror else starts, steps)
-    lines = np.array([shapely.linestrings(np.column_stack([p.x, p.y])) for p in paths], dtype=object)
-    i, j = np.triu_indices(n, 1)
-    near = np.zeros((n, n), dtype=bool)
-    near[i, j] = near[j, i] = shapely.distance(lines[i], lines[j]) < safety - TOLERANCE_M
+    near = _near(paths, safety - TOLERANCE_M)
     orders = [list(np.argsort(-steps, kind="stable")), list(range(n))]
     best: tuple[int, np.ndarray] | None = None
     for order in orders:
@@ -180,6 +176,18 @@ def schedule(paths: list[Trajectory], safety: float, hints: tuple["Schedule", ..
     if best is None:
         return None
     return _timed(paths, best[1], steps)
+
+
+def _near(paths: list[Trajectory], gap: float) -> np.ndarray:
+    """Pairs of paths whose bounding boxes come within `gap`: every pair that can come that close,
+    and maybe some that cannot (whose robots then always pass the check): in U-turns nearly all
+    pairs do, so measuring the paths' distances would rule out little at a real cost."""
+    lo = np.array([[p.x.min(), p.y.min()] for p in paths])
+    hi = np.array([[p.x.max(), p.y.max()] for p in paths])
+    apart = np.maximum(np.maximum(lo[:, None, :] - hi[None, :, :], lo[None, :, :] - hi[:, None, :]), 0.0)
+    near = np.hypot(apart[..., 0], apart[..., 1]) < gap
+    np.fill_diagonal(near, False)
+    return near
 
 
 def _timed(paths: list[Trajectory], starts: np.ndarray, steps: np.ndarray) -> Schedule:
