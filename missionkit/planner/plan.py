@@ -25,7 +25,7 @@ from missionkit.planner.direction import Direction, search_direction
 from missionkit.planner.formation import (RobotCheck, TurnDynamics, check_robot, label_work, offset_trajectory,
                                           own_turn_dynamics, realigned_trajectory, turn_dynamics)
 from missionkit.planner.headland_generator import Headland, headland_for, ring_regions, sweeps
-from missionkit.planner.headland_generator.rounds import EXTRA_ROUNDS, MAX_ROUNDS
+from missionkit.planner.headland_generator.rounds import EXTRA_ROUNDS, MAX_ROUNDS, own_copy
 from missionkit.planner.headland_generator.paths import round_loops
 from missionkit.planner.clothoid import Piece
 from missionkit.planner.coverage import coverage
@@ -177,7 +177,7 @@ def _sweeps_ahead(area: BaseGeometry, spacing: float, dyn: TurnDynamics, first: 
         return
     rounds = min(MAX_ROUNDS, math.ceil(SWEEP_GUESS * first / spacing - 1e-9) + EXTRA_ROUNDS)
     with ThreadPoolExecutor(max_workers=1) as pool:
-        yield pool.submit(sweeps, shapely.from_wkb(shapely.to_wkb(area)), spacing, 1 / dyn.curvature_1_m, rounds)
+        yield pool.submit(sweeps, own_copy(area), spacing, 1 / dyn.curvature_1_m, rounds)
 
 
 def _rounds_to_fill(cell: BaseGeometry, width: float) -> int:

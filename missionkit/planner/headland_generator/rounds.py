@@ -80,7 +80,9 @@ def _worked(field: BaseGeometry, swept: np.ndarray, mainland: np.ndarray, swaths
     return shapely.area(shapely.intersection(shapely.union(swept, shapely.intersection(mainland, swaths)), field))
 
 
-def _copy(geom: BaseGeometry) -> BaseGeometry:
+def own_copy(geom: BaseGeometry) -> BaseGeometry:
+    """A copy of a shape for another thread: GEOS shapes are not safe to share between threads
+    (a prepared one crashes)."""
     return shapely.from_wkb(shapely.to_wkb(geom))
 
 
@@ -104,7 +106,7 @@ def headland_for(field: BaseGeometry, width_m: float, pass_ends: np.ndarray, swa
     half = reach // 2
     if half >= SPLIT_ROUNDS // 2:
         with ThreadPoolExecutor(max_workers=1) as pool:
-            deep = pool.submit(_worked, _copy(field), swept[half:], mainland[half:], _copy(swaths))
+            deep = pool.submit(_worked, own_copy(field), swept[half:], mainland[half:], own_copy(swaths))
             worked = np.concatenate([_worked(field, swept[:half], mainland[:half], swaths), deep.result()])
     else:
         worked = _worked(field, swept, mainland, swaths)
