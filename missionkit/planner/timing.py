@@ -53,6 +53,12 @@ def _closest_between(rx: np.ndarray, ry: np.ndarray, per_interval: bool = False)
     return np.sqrt(px if per_interval else px.min(axis=-1))
 
 
+def _index(i: np.ndarray, last) -> np.ndarray:
+    """Grid instants held within 0..last (np.clip with integer bounds checks their type on every
+    call, twice as slow on the small arrays of a timing search)."""
+    return np.minimum(np.maximum(i, 0), last)
+
+
 def _gridded(paths: list[Trajectory]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Every path's positions every GRID_S from its start until it is at rest at its end (padded with
     the end), and how many instants each takes."""
@@ -76,21 +82,21 @@ def _first_clear(me: int, fixed: list[tuple[int, int]], xs: np.ndarray, ys: np.n
     busy = int((at + steps[who]).max())
     last = xs.shape[1] - 1
     k = np.arange(busy + 2)
-    idx = np.clip(k[None, :] - at[:, None], 0, last)
+    idx = _index(k[None, :] - at[:, None], last)
     fx, fy = xs[who[:, None], idx], ys[who[:, None], idx]
     need = safety - TOLERANCE_M
     waiting = np.minimum.accumulate(_closest_between(fx - xs[me, 0], fy - ys[me, 0], True).min(axis=0))
     done_at = _closest_between(fx - xs[me, steps[me]], fy - ys[me, steps[me]], True).min(axis=0)
     done = np.minimum.accumulate(done_at[::-1])[::-1]
     starts = np.arange(0, busy + DELAY_STEPS + 1, DELAY_STEPS)
-    ok = ((starts == 0) | (waiting[np.clip(starts - 1, 0, len(waiting) - 1)] >= need)) \
-        & (done[np.clip(starts + steps[me], 0, len(done) - 1)] >= need)
+    ok = ((starts == 0) | (waiting[_index(starts - 1, len(waiting) - 1)] >= need)) \
+        & (done[_index(starts + steps[me], len(done) - 1)] >= need)
     u = np.arange(steps[me] + 1)
     mx, my = xs[me, u], ys[me, u]
     todo = starts[ok]
     if len(todo) > 1 and need > 0:
         uc = u[::COARSE_STEPS]
-        j = np.clip(uc[None, None, :] + todo[:, None, None] - at[None, :, None], 0, last)
+        j = _index(uc[None, None, :] + todo[:, None, None] - at[None, :, None], last)
         dx, dy = xs[who[None, :, None], j] - mx[::COARSE_STEPS], ys[who[None, :, None], j] - my[::COARSE_STEPS]
         dx *= dx
         dy *= dy
@@ -99,7 +105,7 @@ def _first_clear(me: int, fixed: list[tuple[int, int]], xs: np.ndarray, ys: np.n
     first, size = 0, 1
     while first < len(todo):
         cand = todo[first:first + size]
-        j = np.clip(u[None, None, :] + cand[:, None, None] - at[None, :, None], 0, last)
+        j = _index(u[None, None, :] + cand[:, None, None] - at[None, :, None], last)
         ox, oy = xs[who[None, :, None], j], ys[who[None, :, None], j]
         clear = (_closest_between(mx - ox, my - oy) >= need).all(axis=1)
         if clear.any():
@@ -114,7 +120,7 @@ def clear(xs: np.ndarray, ys: np.ndarray, steps: np.ndarray, starts: np.ndarray,
     they wait at their starts, drive, and stand at their ends."""
     n = len(steps)
     k = np.arange(int((starts + steps).max()) + 2)
-    idx = np.clip(k[None, :] - starts[:, None], 0, steps[:, None])
+    idx = _index(k[None, :] - starts[:, None], steps[:, None])
     rx, ry = xs[np.arange(n)[:, None], idx], ys[np.arange(n)[:, None], idx]
     i, j = np.triu_indices(n, 1)
     return bool((_closest_between(rx[i] - rx[j], ry[i] - ry[j]) >= safety - TOLERANCE_M).all())
