@@ -16,7 +16,7 @@ from missionkit.planner.distance import boundary_distance
 from missionkit.planner.direction import Direction
 from missionkit.planner.formation import TurnDynamics
 from missionkit.planner.passes import Passes, plan_passes
-from missionkit.planner.path_planning.maneuvers import OwnTurns, canonical_gap, canonical_samples, placed
+from missionkit.planner.path_planning.maneuvers import OwnTurns, canonical_gap, canonical_samples
 from missionkit.planner.patterns import boustrophedon, racetrack
 from missionkit.planner.turns import Turn, TurnInfeasible, plan_turn, u_turn_width
 
@@ -157,20 +157,24 @@ def _own_points(turns: tuple[Turn, ...], offsets: np.ndarray, ds: float, own: Ow
                 pick: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Samples of the own paths (`own.paths` between the turn's ends) of the robots at `pick`,
     planned once per turn shape and moved into place."""
-    xs, ys, owner = [], [], []
     used = [j for j, turn in enumerate(turns) if turn.pieces]
-    gaps = [canonical_gap(turns[j].start, turns[j].end[:2]) for j in used]
-    shapes = list(dict.fromkeys(gaps))
-    sampled = dict(zip(shapes, canonical_samples(own, tuple(shapes), tuple(float(o) for o in offsets), ds)))
-    for j, gap in zip(used, gaps):
-        turn, robots = turns[j], sampled[gap]
-        cx = np.concatenate([robots[int(k)][0] for k in pick])
-        cy = np.concatenate([robots[int(k)][1] for k in pick])
-        px, py = placed(cx, cy, turn.start)
-        xs.append(px), ys.append(py), owner.append(np.full(len(px), j))
-    if not xs:
+    if not used:
         return np.zeros(0), np.zeros(0), np.zeros(0, int)
-    return np.concatenate(xs), np.concatenate(ys), np.concatenate(owner)
+    gaps = [canonical_gap(turns[j].start, turns[j].end[:2]) for j in used]
+    shapes = {gap: i for i, gap in enumerate(dict.fromkeys(gaps))}
+    picked = []
+    for x, y, bounds in canonical_samples(own, tuple(shapes), tuple(float(o) for o in offsets), ds):
+        idx = np.concatenate([np.arange(bounds[k], bounds[k + 1]) for k in pick])
+        picked.append((x[idx], y[idx]))
+    shape_of = [shapes[gap] for gap in gaps]
+    count = np.array([len(picked[i][0]) for i in shape_of])
+    cx = np.concatenate([picked[i][0] for i in shape_of])
+    cy = np.concatenate([picked[i][1] for i in shape_of])
+    ends = [turns[j].start for j in used]
+    c = np.repeat([math.cos(e[2] - math.pi / 2) for e in ends], count)
+    s = np.repeat([math.sin(e[2] - math.pi / 2) for e in ends], count)
+    ex, ey = np.repeat([e[0] for e in ends], count), np.repeat([e[1] for e in ends], count)
+    return ex + c * cx - s * cy, ey + s * cx + c * cy, np.repeat(used, count)
 
 
 def turn_slacks(inner: BaseGeometry, turns: tuple[Turn, ...], offsets: np.ndarray, ds: float = CHECK_DS_M,

@@ -111,9 +111,10 @@ def canonical_paths(own: OwnTurns, gap: tuple[float, float], offsets: tuple[floa
 
 @lru_cache(maxsize=256)
 def canonical_samples(own: OwnTurns, gaps: tuple[tuple[float, float], ...], offsets: tuple[float, ...],
-                      ds: float) -> tuple[tuple[tuple[np.ndarray, np.ndarray], ...], ...]:
+                      ds: float) -> tuple[tuple[np.ndarray, np.ndarray, np.ndarray], ...]:
     """Per gap, every robot's own path through the canonical U-turn with that gap, sampled every
-    `ds` (all gaps' and robots' pieces at once), as (x, y) per robot, its end included."""
+    `ds` (all gaps' and robots' pieces at once), its end included: (x, y) of all the robots one
+    after another, and where each robot's samples begin (robot k's are bounds[k]:bounds[k + 1])."""
     pieces, starts, ends, counts = [], [], [], []
     for gap in gaps:
         for pose, path, chained in canonical_paths(own, gap, offsets):
@@ -121,15 +122,21 @@ def canonical_samples(own: OwnTurns, gaps: tuple[tuple[float, float], ...], offs
             starts.append(chained[:-1])
             ends.append(chained[-1])
             counts.append(len(path))
+    n = len(offsets)
     if not pieces:
-        return tuple(() for _ in gaps)
+        return tuple((np.zeros(0), np.zeros(0), np.zeros(n + 1, int)) for _ in gaps)
     smp = sample_pieces(pieces, np.vstack(starts + [ends[-1][None, :]]), ds)
     robot = np.repeat(np.arange(len(counts)), counts)[smp["piece"][:-1]]
     cut = np.searchsorted(robot, np.arange(len(counts) + 1))
-    each = [(np.append(smp["x"][a:b], e[0]), np.append(smp["y"][a:b], e[1]))
-            for a, b, e in zip(cut[:-1], cut[1:], ends)]
-    n = len(offsets)
-    return tuple(tuple(each[k * n:(k + 1) * n]) for k in range(len(gaps)))
+    tips = np.array(ends)
+    x = np.insert(smp["x"][:-1], cut[1:], tips[:, 0])
+    y = np.insert(smp["y"][:-1], cut[1:], tips[:, 1])
+    first = cut + np.arange(len(cut))
+    out = []
+    for k in range(len(gaps)):
+        a, b = first[k * n], first[(k + 1) * n]
+        out.append((x[a:b], y[a:b], first[k * n:(k + 1) * n + 1] - a))
+    return tuple(out)
 
 
 def path_end(pose: tuple[float, float, float], pieces: tuple[Piece, ...]) -> np.ndarray:
