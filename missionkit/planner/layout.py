@@ -362,8 +362,8 @@ def side_bulges(passes: Passes, order: np.ndarray, turns: tuple[Turn, ...]) -> t
         return 0.0, 0.0
     fx = passes.to_frame(np.column_stack([smp["x"], smp["y"]]))[:, 0]
     owner = np.asarray(pick)[smp["turn"]]
-    touches_first = np.array([first in (order[j], order[j + 1]) for j in owner])
-    touches_last = np.array([last in (order[j], order[j + 1]) for j in owner])
+    touches_first = ((order[:-1] == first) | (order[1:] == first))[owner]
+    touches_last = ((order[:-1] == last) | (order[1:] == last))[owner]
     low = float(np.max(passes.x[first] - fx[touches_first], initial=0.0))
     high = float(np.max(fx[touches_last] - passes.x[last], initial=0.0))
     return max(low, 0.0), max(high, 0.0)
