@@ -53,7 +53,7 @@ TRANSIT_TRIES = 1  # transits tried per pair of cells at most, when backtracking
 STRIP_REACH = 1.0  # the same for strips along one direction, whose pass grids do not line up
 FISHTAIL_AUTO_SHARE = 0.25  # corners: auto makes a fishtail where it works this many fleet widths squared more
 FISHTAIL_MIN_GAIN_M2 = 0.5  # corners: fishtail makes one wherever it works this much more
-SWEEP_GUESS = 3.0  # pass ends lie up to this many headland estimates deep (2-3 on F1-F6): sweeps worked out ahead
+SWEEP_GUESS = 3.0  # pass ends lie up to this many headland estimates deep (0.7-3.1 on F1-F6): sweeps worked out ahead
 RING_MARGIN_M = 2e-3  # headland rounds keep this far inside: a ring is checked every 0.25 m and bulges between samples
 
 
