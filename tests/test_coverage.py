@@ -8,6 +8,7 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from shapely.geometry import box
+import shapely
 import shapely.affinity
 
 from missionkit.planner.coverage import OVERLAP_M, SPLIT_RUNS, coverage
@@ -43,3 +44,37 @@ def test_side_by_side_passes_tile_the_field_exactly(n, length, d, angle, seed, m
     assert math.isclose(cov.by_kind_m2["pass"], each[~headland].sum(), rel_tol=1e-9)
     assert math.isclose(cov.by_kind_m2.get("headland", 0.0), each[headland].sum(), rel_tol=1e-9)
     assert math.isclose(cov.field, cov.worked_m2 / field.area, rel_tol=1e-12)
+
+
+@settings(max_examples=25, deadline=None)
+@given(radius=st.floats(2.0, 50.0), sweep=st.floats(0.3, 3.0), step=st.floats(0.005, 0.2),
+       straight=st.one_of(st.just(0.0), st.floats(0.5, 40.0)), d=st.floats(0.5, 3.0), gap=st.integers(0, 3))
+def test_a_robots_worked_runs_are_its_sampled_curve_worked_wide(radius, sweep, step, straight, d, gap):
+    """A robot that works a straight (sampled at six points), then an arc sampled every `step` rad,
+    drives `gap` legs with its implement up and works on along a straight: each worked run's area is
+    that of its corners (the straights' ends and every arc sample) buffered d/2 (+ OVERLAP_M) with
+    square ends and joins of 2 segments a quadrant, to 1e-9, and the swath's exact area (straight
+    + arc length, d wide; the arc's radius at least d/2) to within its sampling (0.2 step²): samples in line with their neighbours add
+    nothing, every curved one stays, and no run takes in the legs between."""
+    k = max(2, int(math.ceil(sweep / step)))
+    a = np.linspace(0.0, sweep, k + 1)
+    arc = np.column_stack([radius * np.sin(a), radius * (1 - np.cos(a))])
+    lead = np.column_stack([np.linspace(-straight, 0.0, 6)[:-1], np.zeros(5)]) if straight > 0 else np.zeros((0, 2))
+    tip, heading = arc[-1], np.array([math.cos(sweep), math.sin(sweep)])
+    up = tip + np.outer(np.arange(1, gap + 1), heading) * d
+    away = (up[-1] if gap else tip) + np.outer(np.arange(1, 4), heading) * 5.0
+    pts = np.vstack([lead, arc, up, away])
+    first = len(lead) + len(arc) - 1
+    kinds = np.full(len(pts), SEGMENT_KINDS.index("headland"))
+    kinds[first:first + gap] = SEGMENT_KINDS.index("turn")
+    kinds[first + gap:] = SEGMENT_KINDS.index("pass")
+    traj = polyline("r", pts, kinds, 1.0)
+    field = box(-straight - 200.0, -200.0, 200.0, 200.0)
+    cov = coverage(field, [traj], d, apart=False)
+    width = d + 2 * OVERLAP_M
+    swath = lambda p: shapely.buffer(shapely.LineString(p), width / 2, cap_style="flat", quad_segs=2).area  # noqa: E731
+    corners = np.vstack([lead[:1], arc]) if straight > 0 else arc
+    assert math.isclose(cov.by_kind_m2["headland"], swath(corners), rel_tol=1e-9)
+    assert math.isclose(cov.by_kind_m2["pass"], swath(np.vstack([pts[first + gap], away[-1]])), rel_tol=1e-9)
+    assert math.isclose(cov.by_kind_m2["headland"], (straight + radius * sweep) * width,
+                        rel_tol=0.2 * (sweep / k) ** 2)

@@ -16,6 +16,7 @@ from missionkit.planner.trajectory import SEGMENT_KINDS, WORKED_KINDS, Trajector
 _WORKED = np.array([SEGMENT_KINDS.index(k) for k in WORKED_KINDS])
 SPLIT_RUNS = 64  # worked runs from which their union is taken in two groups at once
 OVERLAP_M = 1e-6  # swaths reach this much past half the working width: neighbours overlap, never nearly touch
+STRAIGHT_M = 1e-9  # samples this close to the line through their neighbours add nothing to a swath
 
 
 @dataclass(frozen=True)
@@ -34,60 +35,81 @@ class Coverage:
 
 def worked_runs(traj: Trajectory) -> list[tuple[str, np.ndarray]]:
     """Maximal runs of samples whose intervals are of one worked kind, as (kind, (k, 2) points)."""
-    seg = traj.segment[:-1]
+    points, run, kinds = _runs([traj])
+    cut = np.searchsorted(run, np.arange(len(kinds) + 1))
+    return [(SEGMENT_KINDS[int(k)], points[cut[i]:cut[i + 1]]) for i, k in enumerate(kinds)]
+
+
+def _runs(trajs: list[Trajectory]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Every robot's maximal runs of samples whose intervals are of one worked kind, all at once:
+    their points (k, 2), each point's run (ascending; a run's last point is the next interval's
+    first, so neighbouring runs repeat it), and each run's kind (SEGMENT_KINDS index)."""
+    if not trajs:
+        return np.zeros((0, 2)), np.zeros(0, int), np.zeros(0, int)
+    seg = np.concatenate([np.append(t.segment[:-1], 255) for t in trajs]).astype(int)
+    xy = np.column_stack([np.concatenate([t.x for t in trajs]), np.concatenate([t.y for t in trajs])])
     worked = np.isin(seg, _WORKED)
-    change = np.flatnonzero(np.diff(np.concatenate([[-1], np.where(worked, seg, 255).astype(int), [-1]])) != 0)
-    runs = []
-    for a, b in zip(change[:-1], change[1:]):
-        if worked[a]:
-            runs.append((SEGMENT_KINDS[int(seg[a])], np.column_stack([traj.x[a : b + 1], traj.y[a : b + 1]])))
-    return runs
+    code = np.where(worked, seg, 255)
+    change = np.flatnonzero(np.diff(np.concatenate([[-1], code])) != 0)
+    first = change[worked[change]]
+    stop = np.append(change, len(seg))[np.searchsorted(change, first, side="right")]
+    size = stop - first + 1
+    run = np.repeat(np.arange(len(first)), size)
+    at = np.arange(len(run)) - np.repeat(np.cumsum(size) - size, size) + np.repeat(first, size)
+    return xy[at], run, seg[first]
 
 
-def _buffered(runs: list[np.ndarray], width_m: float) -> np.ndarray:
-    """Each worked run buffered by half the working width (and OVERLAP_M), square-ended. Side by
-    side, neighbours' swath edges would otherwise lie within rounding of each other, which sends
-    GEOS's union to its slow robust fallback (4-5x slower); the areas grow by 1e-6 m² per metre of
-    edge."""
-    lines = shapely.linestrings(np.concatenate(runs), indices=np.repeat(np.arange(len(runs)), [len(p) for p in runs]))
+def _buffered(points: np.ndarray, run: np.ndarray, width_m: float) -> np.ndarray:
+    """Each worked run (its `points`, `run` ascending from 0) buffered by half the working width (and
+    OVERLAP_M), square-ended. Side by side, neighbours' swath edges would otherwise lie within
+    rounding of each other, which sends GEOS's union to its slow robust fallback (4-5x slower); the
+    areas grow by 1e-6 m² per metre of edge. Samples in line with their neighbours (STRAIGHT_M) are
+    dropped first: a straight pass's swath is then one rectangle, which GEOS buffers and unites
+    faster than its sampled outline."""
+    lines = shapely.simplify(shapely.linestrings(points, indices=run), STRAIGHT_M, preserve_topology=False)
     return shapely.buffer(lines, width_m / 2 + OVERLAP_M, cap_style="flat", quad_segs=2)
 
 
-def _groups(runs: list[np.ndarray], kinds: list[str]) -> list[np.ndarray]:
+def _groups(points: np.ndarray, run: np.ndarray, kinds: np.ndarray) -> list[np.ndarray]:
     """The runs (indices) in two groups to unite apart: by kind where there are two (a headland
     round's swath spans the field, and a cascaded union that mixes it with the passes' short strips
     merges it again at every level: 1.1-1.8x slower on F1-F6), else by x (west and east halves)
     where there are enough runs to share out."""
-    kind = np.array([SEGMENT_KINDS.index(k) for k in kinds])
-    if len(set(kind.tolist())) == 2:
-        return [np.flatnonzero(kind == k) for k in sorted(set(kind.tolist()))]
-    if len(runs) < SPLIT_RUNS:
-        return [np.arange(len(runs))]
-    order = np.argsort([float(p[:, 0].mean()) for p in runs], kind="stable")
+    present = np.unique(kinds)
+    if len(present) == 2:
+        return [np.flatnonzero(kinds == k) for k in present]
+    if len(kinds) < SPLIT_RUNS:
+        return [np.arange(len(kinds))]
+    mean_x = np.bincount(run, points[:, 0]) / np.bincount(run)
+    order = np.argsort(mean_x, kind="stable")
     return [order[: len(order) // 2], order[len(order) // 2:]]
 
 
-def _worked(runs: list[np.ndarray], kinds: list[str], width_m: float) -> tuple[np.ndarray, BaseGeometry]:
+def _worked(points: np.ndarray, run: np.ndarray, kinds: np.ndarray, width_m: float) -> tuple[np.ndarray, BaseGeometry]:
     """The runs' swaths and their union, taken in two `_groups` (at once where there are SPLIT_RUNS
     or more runs: GEOS lets go of Python's lock, so a second core shortens the wait)."""
-    groups = [g for g in _groups(runs, kinds) if len(g)]
+    groups = [g for g in _groups(points, run, kinds) if len(g)]
 
     def work(group: np.ndarray) -> tuple[np.ndarray, BaseGeometry]:
-        geoms = _buffered([runs[k] for k in group], width_m)
+        keep = np.zeros(len(kinds), bool)
+        keep[group] = True
+        mine = keep[run]
+        renumber = np.cumsum(keep) - 1
+        geoms = _buffered(points[mine], renumber[run[mine]], width_m)
         return geoms, shapely.union_all(geoms)
 
     if len(groups) == 1:
         return work(groups[0])
-    if len(runs) < SPLIT_RUNS:
+    if len(kinds) < SPLIT_RUNS:
         done = [work(g) for g in groups]
     else:
         with ThreadPoolExecutor(max_workers=1) as pool:
             first = pool.submit(work, groups[0])
             second = work(groups[1])
             done = [first.result(), second]
-    geoms = np.empty(len(runs), dtype=object)
+    geoms = np.empty(len(kinds), dtype=object)
     for g, (part, _) in zip(groups, done):
-        geoms[g] = part
+        geoms[np.sort(g)] = part
     return geoms, shapely.union_all([u for _, u in done])
 
 
@@ -107,19 +129,20 @@ def min_separation(trajs: list[Trajectory]) -> float:
 def coverage(field: BaseGeometry, trajs: list[Trajectory], width_m: float, apart: bool = True) -> Coverage:
     """Coverage of the field by the worked segments of every robot, and the overlap; and how close
     the robots come (`apart`; None when not asked for)."""
-    runs = [(kind, pts) for t in trajs for kind, pts in worked_runs(t) if len(pts) >= 2]
-    geoms, union = _worked([pts for _, pts in runs], [kind for kind, _ in runs], width_m) if runs \
-        else (np.zeros(0, object), shapely.Polygon())
+    points, run, kinds = _runs(trajs)
+    geoms, union = _worked(points, run, kinds, width_m) if len(kinds) else (np.zeros(0, object), shapely.Polygon())
     areas = shapely.area(geoms) if len(geoms) else np.zeros(0)
+    out = np.zeros(len(geoms), bool)
     if len(geoms):
         shapely.prepare(field)
         out = ~shapely.contains(field, geoms)
         areas[out] = shapely.area(shapely.intersection(geoms[out], field))
-    union = shapely.intersection(union, field) if len(geoms) else shapely.Polygon()
+    if out.any():
+        union = shapely.intersection(union, field)
     total = float(areas.sum())
     by_kind: dict[str, float] = {}
-    for (kind, _), a in zip(runs, areas):
-        by_kind[kind] = by_kind.get(kind, 0.0) + float(a)
+    for kind, a in zip(kinds.tolist(), areas.tolist()):
+        by_kind[SEGMENT_KINDS[kind]] = by_kind.get(SEGMENT_KINDS[kind], 0.0) + a
     area = float(field.area)
     return Coverage(
         field=float(union.area / area),
