@@ -1,12 +1,14 @@
 """Shared helpers: synthetic fields built in a metric CRS, the shipped fleets."""
 from __future__ import annotations
 
+import math
 import os
 import socket
 
 import numpy as np
 import pytest
 from hypothesis import settings
+from hypothesis import strategies as st
 from pyproj import Transformer
 from shapely.geometry import Polygon
 import shapely
@@ -99,3 +101,19 @@ def mavsdk_autopilot():
         yield cfg.system_id, port, got
     finally:
         sdk.destroy()
+
+
+@st.composite
+def star_rings(draw):
+    """Star-shaped outlines: a smooth lobed shape of radius 25-80 m with kinks of up to 1 m."""
+    n = draw(st.integers(6, 40))
+    r0 = draw(st.floats(25, 80))
+    lobes = draw(st.integers(2, 5))
+    bump = draw(st.floats(0, 0.2))
+    phase = draw(st.floats(0, 2 * math.pi))
+    gaps = np.array(draw(st.lists(st.floats(0.2, 1.0), min_size=n, max_size=n)))
+    kinks = np.array(draw(st.lists(st.floats(-1.0, 1.0), min_size=n, max_size=n)))
+    ang = np.cumsum(gaps) / gaps.sum() * 2 * math.pi
+    r = r0 * (1 + bump * np.sin(lobes * ang + phase)) + kinks
+    ring = np.column_stack([r * np.cos(ang), r * np.sin(ang)])
+    return ring[::-1] if draw(st.booleans()) else ring

@@ -14,6 +14,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from shapely.geometry import LineString, Polygon, box
 
+from conftest import star_rings
+
 from missionkit.planner.clothoid import Piece, cc_displacement, cc_turn, chain, line, sample_pieces
 from missionkit.planner.path_planning import (
     RingInfeasible,
@@ -211,22 +213,6 @@ def test_simplified_ring_drops_the_kinks_and_stays_inside():
     simple = simplified_ring(ring, 0.35)
     assert outline.buffer(1e-9).contains(Polygon(simple))
     assert shapely.hausdorff_distance(Polygon(simple).exterior, outline.exterior) <= 2 * 0.35 + 0.35
-
-
-@st.composite
-def star_rings(draw):
-    """Star-shaped outlines: a smooth lobed shape of radius 25-80 m with kinks of up to 1 m."""
-    n = draw(st.integers(6, 40))
-    r0 = draw(st.floats(25, 80))
-    lobes = draw(st.integers(2, 5))
-    bump = draw(st.floats(0, 0.2))
-    phase = draw(st.floats(0, 2 * math.pi))
-    gaps = np.array(draw(st.lists(st.floats(0.2, 1.0), min_size=n, max_size=n)))
-    kinks = np.array(draw(st.lists(st.floats(-1.0, 1.0), min_size=n, max_size=n)))
-    ang = np.cumsum(gaps) / gaps.sum() * 2 * math.pi
-    r = r0 * (1 + bump * np.sin(lobes * ang + phase)) + kinks
-    ring = np.column_stack([r * np.cos(ang), r * np.sin(ang)])
-    return ring[::-1] if draw(st.booleans()) else ring
 
 
 @settings(max_examples=60, deadline=None)

@@ -7,6 +7,9 @@ import shapely
 from shapely.geometry.base import BaseGeometry
 
 CHUNK = 65_536  # points x edges per block: its temporaries stay in cache (3.5x faster than 2e6 on F3)
+STRIDE = 8  # least_signed_distance measures every 8th point first
+FEW = 512  # points that least_signed_distance measures at once
+BOUND_SLACK_M = 1e-9  # rounding allowed for in the bound a measured point puts on the next ones
 
 
 def _edges(geom: BaseGeometry) -> tuple[np.ndarray, np.ndarray]:
@@ -43,3 +46,32 @@ def boundary_distance(geom: BaseGeometry, x: np.ndarray, y: np.ndarray) -> np.nd
         qx += qy
         out[i:i + step] = np.sqrt(qx.min(axis=1))
     return out
+
+
+def signed_distance(geom: BaseGeometry, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Distance of each point to the boundary of `geom`, positive inside it and negative outside."""
+    dist = boundary_distance(geom, x, y)
+    return np.where(shapely.contains_xy(geom, x, y), dist, -dist)
+
+
+def least_signed_distance(geom: BaseGeometry, x: np.ndarray, y: np.ndarray, group: np.ndarray, count: int,
+                          stride: int = STRIDE) -> np.ndarray:
+    """Per group (0..count-1; +inf where a group has no point) the smallest `signed_distance` of its
+    points, exactly. Every stride-th point is measured first; any other only where it could come
+    nearer than its group's least so far, as the signed distance changes by at most how far a point
+    moves (the one measured before it in the arrays bounds it)."""
+    least = np.full(count, np.inf)
+    if len(x) < FEW:
+        if len(x):
+            np.minimum.at(least, group, signed_distance(geom, x, y))
+        return least
+    rep = np.arange(0, len(x), stride)
+    measured = signed_distance(geom, x[rep], y[rep])
+    np.minimum.at(least, group[rep], measured)
+    near = np.arange(len(x)) // stride
+    bound = measured[near] - np.hypot(x - x[rep][near], y - y[rep][near])
+    maybe = bound <= least[group] + BOUND_SLACK_M
+    maybe[rep] = False
+    if maybe.any():
+        np.minimum.at(least, group[maybe], signed_distance(geom, x[maybe], y[maybe]))
+    return least

@@ -12,7 +12,7 @@ from shapely.geometry.base import BaseGeometry
 
 from missionkit.errors import InputError
 from missionkit.planner.clothoid import chain, sample_pieces
-from missionkit.planner.distance import boundary_distance
+from missionkit.planner.distance import least_signed_distance
 from missionkit.planner.direction import Direction
 from missionkit.planner.formation import TurnDynamics
 from missionkit.planner.passes import Passes, plan_passes
@@ -182,13 +182,7 @@ def turn_slacks(inner: BaseGeometry, turns: tuple[Turn, ...], offsets: np.ndarra
     """Per turn, the smallest signed distance of the robots at `offsets` (those at `pick`, or all) to
     the boundary of `inner` (negative outside). Turns with no pieces get +inf."""
     px, py, owner = _robot_points(turns, offsets, ds, rigid, own, pick)
-    slack = np.full(len(turns), np.inf)
-    if len(px) == 0:
-        return slack
-    dist = boundary_distance(inner, px, py)
-    signed = np.where(shapely.contains_xy(inner, px, py), dist, -dist)
-    np.minimum.at(slack, owner, signed)
-    return slack
+    return least_signed_distance(inner, px, py, owner, len(turns))
 
 
 def turns_outside(inner: BaseGeometry, turns: tuple[Turn, ...], offsets: np.ndarray, ds: float = CHECK_DS_M,
@@ -269,11 +263,7 @@ def _slacks(inner: BaseGeometry, cloud: tuple[np.ndarray, np.ndarray, np.ndarray
         out = np.zeros(count, bool)
         out[who[~shapely.contains_xy(inner, qx, qy)]] = True
         return out[active]
-    slack = np.full(count, np.inf)
-    if len(qx):
-        dist = boundary_distance(inner, qx, qy)
-        np.minimum.at(slack, who, np.where(shapely.contains_xy(inner, qx, qy), dist, -dist))
-    return slack[active]
+    return least_signed_distance(inner, qx, qy, who, count)[active]
 
 
 def fit_depths(inner: BaseGeometry, passes: Passes, order: np.ndarray, start: float, dyn: TurnDynamics,
