@@ -18,6 +18,7 @@ GRID_S = 0.1
 DELAY_STEPS = 2  # start times are multiples of DELAY_STEPS grid instants
 DELAY_BATCH = 16  # candidate starts checked at once, at most (batches grow 1, 2, 4, ...: most turns take an early one)
 COARSE_STEPS = 4  # every candidate start is first checked at every 4th instant of the robot's path: a robot nearer than the safety distance there rules it out
+COARSE_BATCH = 16  # candidate starts checked coarsely at once, in order, as the exact checks need them (most turns take an early one)
 HINT_STEPS = 2  # a turn whose paths' times differ from a timed one's by one amount, to this many grid instants, tries its start times
 TOLERANCE_M = 5e-3  # the safety distance is held to 5 mm (side by side robots are exactly d apart)
 
@@ -94,23 +95,31 @@ def _first_clear(me: int, fixed: list[tuple[int, int]], xs: np.ndarray, ys: np.n
     u = np.arange(steps[me] + 1)
     mx, my = xs[me, u], ys[me, u]
     todo = starts[ok]
-    if len(todo) > 1 and need > 0:
-        uc = u[::COARSE_STEPS]
-        j = _index(uc[None, None, :] + todo[:, None, None] - at[None, :, None], last)
+    coarse = len(todo) > 1 and need > 0
+    uc = u[::COARSE_STEPS]
+
+    def passes_coarse(cand: np.ndarray) -> np.ndarray:
+        j = _index(uc[None, None, :] + cand[:, None, None] - at[None, :, None], last)
         dx, dy = xs[who[None, :, None], j] - mx[::COARSE_STEPS], ys[who[None, :, None], j] - my[::COARSE_STEPS]
         dx *= dx
         dy *= dy
         dx += dy
-        todo = todo[~(dx < need * need).any(axis=(1, 2))]
-    first, size = 0, 1
-    while first < len(todo):
-        cand = todo[first:first + size]
+        return cand[~(dx < need * need).any(axis=(1, 2))]
+
+    queue, seen, size = todo[:0], 0, 1
+    while seen < len(todo) or len(queue):
+        if len(queue) < size and seen < len(todo):
+            block = todo[seen:seen + COARSE_BATCH]
+            queue = np.concatenate([queue, passes_coarse(block) if coarse else block])
+            seen += len(block)
+            continue
+        cand, queue = queue[:size], queue[size:]
         j = _index(u[None, None, :] + cand[:, None, None] - at[None, :, None], last)
         ox, oy = xs[who[None, :, None], j], ys[who[None, :, None], j]
         clear = (_closest_between(mx - ox, my - oy) >= need).all(axis=1)
         if clear.any():
             return int(cand[int(np.argmax(clear))])
-        first, size = first + size, min(2 * size, DELAY_BATCH)
+        size = min(2 * size, DELAY_BATCH)
     return None
 
 
