@@ -71,27 +71,78 @@ def displacement(h0, k0, sigma, s) -> tuple[np.ndarray, np.ndarray]:
     straight = (sigma == 0) & (k0 == 0)
     arc = (sigma == 0) & (k0 != 0)
     clo = sigma != 0
-    dx[straight] = s[straight] * np.cos(h0[straight])
-    dy[straight] = s[straight] * np.sin(h0[straight])
+    if straight.any():
+        h, t = h0[straight], s[straight]
+        dx[straight] = t * np.cos(h)
+        dy[straight] = t * np.sin(h)
     if arc.any():
         h, k, t = h0[arc], k0[arc], s[arc]
-        dx[arc] = (np.sin(h + k * t) - np.sin(h)) / k
-        dy[arc] = (np.cos(h) - np.cos(h + k * t)) / k
+        end = h + k * t
+        dx[arc] = (np.sin(end) - np.sin(h)) / k
+        dy[arc] = (np.cos(h) - np.cos(end)) / k
     flat = clo & (np.abs(k0) > 1e4 * np.abs(sigma))
     clo &= ~flat
     if flat.any():
         dx[flat], dy[flat] = _gauss_legendre(h0[flat], k0[flat], sigma[flat], s[flat])
     if clo.any():
-        m = np.sign(sigma[clo])
-        g = np.abs(sigma[clo])
+        sg = sigma[clo]
+        m = np.sign(sg)
+        g = np.abs(sg)
         h, k, t = m * h0[clo], m * k0[clo], s[clo]
         u0 = k / g
         big_h = h - 0.5 * g * u0**2
         c0, s0 = _scaled_fresnel(u0, g)
         c1, s1 = _scaled_fresnel(u0 + t, g)
         dc, ds = c1 - c0, s1 - s0
-        dx[clo] = np.cos(big_h) * dc - np.sin(big_h) * ds
-        dy[clo] = m * (np.sin(big_h) * dc + np.cos(big_h) * ds)
+        ch, sh = np.cos(big_h), np.sin(big_h)
+        dx[clo] = ch * dc - sh * ds
+        dy[clo] = m * (sh * dc + ch * ds)
+    return dx, dy
+
+
+def _sampled_displacement(h0: np.ndarray, k0: np.ndarray, sigma: np.ndarray, piece: np.ndarray,
+                          s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """`displacement(h0[piece], k0[piece], sigma[piece], s)`, the same values, with what depends on
+    the piece alone (its kind, the sine and cosine of its heading, a clothoid's Fresnel start)
+    worked out once a piece rather than once a sample."""
+    sigma = np.where(np.abs(sigma) < 1e-12, 0.0, sigma)
+    k0 = np.where(np.abs(k0) < 1e-12, 0.0, k0)
+    kind = np.where(sigma != 0, np.where(np.abs(k0) > 1e4 * np.abs(sigma), 3, 2), np.where(k0 != 0, 1, 0))
+    each = kind[piece]
+    dx = np.empty(s.shape)
+    dy = np.empty(s.shape)
+    cos_h, sin_h = np.cos(h0), np.sin(h0)
+    straight = each == 0
+    if straight.any():
+        p, t = piece[straight], s[straight]
+        dx[straight] = t * cos_h[p]
+        dy[straight] = t * sin_h[p]
+    arc = each == 1
+    if arc.any():
+        p, t = piece[arc], s[arc]
+        h, k = h0[p], k0[p]
+        end = h + k * t
+        dx[arc] = (np.sin(end) - sin_h[p]) / k
+        dy[arc] = (cos_h[p] - np.cos(end)) / k
+    flat = each == 3
+    if flat.any():
+        p = piece[flat]
+        dx[flat], dy[flat] = _gauss_legendre(h0[p], k0[p], sigma[p], s[flat])
+    clo = each == 2
+    if clo.any():
+        m = np.sign(sigma)
+        g = np.abs(sigma)
+        u0 = np.divide(m * k0, g, out=np.zeros_like(g), where=kind == 2)
+        big_h = m * h0 - 0.5 * g * u0**2
+        scale = np.sqrt(np.divide(np.pi, g, out=np.ones_like(g), where=kind == 2))
+        f0s, f0c = fresnel(u0 / scale)
+        c0, s0 = scale * f0c, scale * f0s
+        ch, sh = np.cos(big_h), np.sin(big_h)
+        p, t = piece[clo], s[clo]
+        f1s, f1c = fresnel((u0[p] + t) / scale[p])
+        dc, ds = scale[p] * f1c - c0[p], scale[p] * f1s - s0[p]
+        dx[clo] = ch[p] * dc - sh[p] * ds
+        dy[clo] = m[p] * (sh[p] * dc + ch[p] * ds)
     return dx, dy
 
 
@@ -225,7 +276,7 @@ def sample_arrays(k0: np.ndarray, sg: np.ndarray, ln: np.ndarray, back: np.ndarr
     idx = np.repeat(np.arange(len(ln)), counts)
     first = np.concatenate([[0], np.cumsum(counts)[:-1]])
     local = (np.arange(counts.sum()) - np.repeat(first, counts)) * (ln / counts)[idx]
-    dx, dy = displacement(poses[idx, 2], k0[idx], sg[idx], np.where(back[idx], -local, local))
+    dx, dy = _sampled_displacement(poses[:len(ln), 2], k0, sg, idx, np.where(back[idx], -local, local))
     starts = np.concatenate([[0.0], np.cumsum(ln)])
     x = np.append(poses[idx, 0] + dx, poses[-1, 0])
     y = np.append(poses[idx, 1] + dy, poses[-1, 1])
