@@ -3,6 +3,7 @@ independently (Fig. 6c), against formation."""
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import math
 
 import numpy as np
@@ -343,7 +344,8 @@ def test_compare_figures_are_those_of_the_plans_and_auto_picks_the_soonest_done(
 @pytest.mark.parametrize("maneuver", OWN)
 def test_the_headland_fit_samples_each_robot_where_its_own_path_runs(own_plans, maneuver):
     """The fit's robot points (own paths planned once per turn shape and moved into place) are the
-    samples of each robot's own path planned where the turn is, robot by robot, for the robots asked."""
+    samples of each robot's own path planned where the turn is, robot by robot, for the robots asked,
+    at the fit's coarse spacing (where only those are sampled) and at its check spacing."""
     from missionkit.planner.clothoid import sample_pieces
     from missionkit.planner.layout import _robot_points
     from missionkit.planner.plan import uturn_dynamics
@@ -351,14 +353,15 @@ def test_the_headland_fit_samples_each_robot_where_its_own_path_runs(own_plans, 
     own = uturn_dynamics(p.fleet, p.dynamics)[2]
     offsets = np.asarray(p.fleet.offsets_m)
     turns = p.layout.turns
-    for pick in (np.array([0, len(offsets) - 1]), np.arange(len(offsets)), np.array([2])):
-        px, py, owner = _robot_points(turns, offsets, 0.25, own=own, pick=pick)
+    for ds, pick in itertools.product((1.0, 0.25), (np.array([0, len(offsets) - 1]), np.arange(len(offsets)),
+                                                     np.array([2]), np.array([len(offsets) - 1, 1]))):
+        px, py, owner = _robot_points(turns, offsets, ds, own=own, pick=pick)
         for j, turn in enumerate(turns):
             paths = own.paths(turn.start, turn.end, offsets)
             ref = []
             for k in pick:
                 pose, pieces = paths[int(k)]
-                smp = sample_pieces(list(pieces), chain(list(pieces), *pose), 0.25)
+                smp = sample_pieces(list(pieces), chain(list(pieces), *pose), ds)
                 ref.append(np.column_stack([smp["x"], smp["y"]]))
             ref = np.vstack(ref)
             got = np.column_stack([px[owner == j], py[owner == j]])

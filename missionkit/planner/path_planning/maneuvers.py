@@ -111,18 +111,21 @@ def canonical_paths(own: OwnTurns, gap: tuple[float, float], offsets: tuple[floa
 
 @lru_cache(maxsize=256)
 def canonical_samples(own: OwnTurns, gaps: tuple[tuple[float, float], ...], offsets: tuple[float, ...],
-                      ds: float) -> tuple[tuple[np.ndarray, np.ndarray, np.ndarray], ...]:
-    """Per gap, every robot's own path through the canonical U-turn with that gap, sampled every
-    `ds` (all gaps' and robots' pieces at once), its end included: (x, y) of all the robots one
-    after another, and where each robot's samples begin (robot k's are bounds[k]:bounds[k + 1])."""
+                      ds: float, robots: tuple[int, ...] | None = None
+                      ) -> tuple[tuple[np.ndarray, np.ndarray, np.ndarray], ...]:
+    """Per gap, the own path of every robot (or of those at `robots`, in that order) through the
+    canonical U-turn with that gap, sampled every `ds` (all gaps' and robots' pieces at once), its
+    end included: (x, y) of the robots one after another, and where each robot's samples begin
+    (the k-th robot's are bounds[k]:bounds[k + 1])."""
     pieces, starts, ends, counts = [], [], [], []
     for gap in gaps:
-        for pose, path, chained in canonical_paths(own, gap, offsets):
+        paths = canonical_paths(own, gap, offsets)
+        for pose, path, chained in (paths if robots is None else [paths[k] for k in robots]):
             pieces += path
             starts.append(chained[:-1])
             ends.append(chained[-1])
             counts.append(len(path))
-    n = len(offsets)
+    n = len(offsets) if robots is None else len(robots)
     if not pieces:
         return tuple((np.zeros(0), np.zeros(0), np.zeros(n + 1, int)) for _ in gaps)
     smp = sample_pieces(pieces, np.vstack(starts + [ends[-1][None, :]]), ds)
