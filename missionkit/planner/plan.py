@@ -275,14 +275,14 @@ def _cell_route(cells: list[CellPlan], field: BaseGeometry, fleet: Fleet, dyn: T
     """The cells in driving order and the transits between them, inside the field: from the end of
     each cell on to the nearest cell left that a transit reaches, driven forwards or backwards,
     backtracking (within TRANSIT_TRIES per cell pair) when that leaves a cell no transit reaches."""
+    if len(cells) == 1:
+        return [cells[0]], list(cells[0].legs), []
     d = fleet.vehicle.working_width_m
     spacing = fleet.n * d
     clear = fleet_clearance(field.buffer(-d / 2 - 1e-3), np.asarray(fleet.offsets_m))
     kappa, sigma = dyn.curvature_1_m, dyn.sharpness_1_m2
     ways = [(c, dataclasses.replace(c, legs=tuple(reversed_legs(c.legs)))) for c in cells]
     first = order_cells([c.start for c in cells], [c.end for c in cells])[0]
-    if len(cells) == 1:
-        return [cells[0]], list(cells[0].legs), []
     outline = orient(field.buffer(-spacing / 2 - 1e-3, join_style="mitre", mitre_limit=10.0), sign=1.0)
     part = max(getattr(outline, "geoms", [outline]), key=lambda g: g.area)
     ring = ring_path(np.asarray(part.exterior.coords)[:-1], None, kappa, sigma, clear)
