@@ -16,10 +16,13 @@ CHECK_DS_M = 0.25
 
 
 def connect_clear(start, goal, kappa: float, sigma: float, clearance) -> tuple[Piece, ...] | None:
-    """The shortest turn-straight-turn CC path from `start` to `goal` on which every robot stays clear."""
+    """The shortest turn-straight-turn CC path from `start` to `goal` on which every robot stays clear
+    (a check that can look for the first sample outside stops there)."""
+    first_over = getattr(clearance, "first_over", None)
     for _, pieces in connect_all(start, goal, kappa, sigma):
         smp = sample_pieces(list(pieces), chain(list(pieces), *start), CHECK_DS_M)
-        if clearance(smp["x"], smp["y"], smp["heading"]).max(initial=0.0) <= 0.0:
+        x, y, h = smp["x"], smp["y"], smp["heading"]
+        if (first_over(x, y, h, 0.0) is None) if first_over is not None else clearance(x, y, h).max(initial=0.0) <= 0.0:
             return pieces
     return None
 
