@@ -181,15 +181,18 @@ CHAIN_LOOP_MAX = 64  # chains this short are walked in plain floats (1.6 µs a p
 
 def chain(pieces: list[Piece], x0: float, y0: float, h0: float) -> np.ndarray:
     """Start pose (x, y, heading) of every piece and the end pose: shape (len(pieces) + 1, 3)."""
-    poses = np.empty((len(pieces) + 1, 3))
-    poses[0] = (x0, y0, h0)
     if len(pieces) <= CHAIN_LOOP_MAX:
         x, y, h = x0, y0, h0
-        for i, p in enumerate(pieces):
-            dx, dy = _displacement1(h, p.k0, p.sigma, -p.length if p.reverse else p.length)
-            x, y, h = x + dx, y + dy, h + p.k0 * p.length + 0.5 * p.sigma * p.length**2
-            poses[i + 1] = (x, y, h)
-    elif pieces:
+        rows = [(x, y, h)]
+        for p in pieces:
+            k0, sigma, length = p.k0, p.sigma, p.length
+            dx, dy = _displacement1(h, k0, sigma, -length if p.reverse else length)
+            x, y, h = x + dx, y + dy, h + k0 * length + 0.5 * sigma * length**2
+            rows.append((x, y, h))
+        return np.array(rows, dtype=float)
+    poses = np.empty((len(pieces) + 1, 3))
+    poses[0] = (x0, y0, h0)
+    if pieces:
         k0 = np.array([p.k0 for p in pieces])
         sg = np.array([p.sigma for p in pieces])
         ln = np.array([p.length for p in pieces])
