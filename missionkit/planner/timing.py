@@ -70,24 +70,39 @@ def _gridded(paths: list[Trajectory]) -> tuple[np.ndarray, np.ndarray, np.ndarra
     return xs, ys, steps
 
 
+def _at_rest(xs: np.ndarray, ys: np.ndarray, steps: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """For every robot `me` standing at its start (and at its end) and every other robot moving on
+    its gridded path, their closest approach in every interval: before the other sets off (index 0),
+    between its instants u and u + 1 (index u + 1) and once it is at rest at its end (the last), as
+    `_closest_between` gives it on their positions, for all pairs at once."""
+    n = len(steps)
+    px = np.concatenate([xs[:, :1], xs, xs[:, -1:]], axis=1)
+    py = np.concatenate([ys[:, :1], ys, ys[:, -1:]], axis=1)
+    ends = np.arange(n)
+    out = []
+    for k in (np.zeros(n, int), steps):
+        rx, ry = px[None, :, :] - xs[ends, k][:, None, None], py[None, :, :] - ys[ends, k][:, None, None]
+        out.append(_closest_between(rx, ry, True))
+    return out[0], out[1]
+
+
 def _first_clear(me: int, fixed: list[tuple[int, int]], xs: np.ndarray, ys: np.ndarray, steps: np.ndarray,
-                 safety: float) -> int | None:
+                 safety: float, rest: tuple[np.ndarray, np.ndarray]) -> int | None:
     """The earliest start (grid instants, a multiple of DELAY_STEPS) at which robot `me` keeps `safety`
     from every robot in `fixed` (robot, start instant) at every instant (moving linearly between
     grid instants): while it waits at its start, while it drives and once at rest at its end; None if
-    none does (a start once every fixed robot is at rest is as good as any later one)."""
+    none does (a start once every fixed robot is at rest is as good as any later one). `rest` is
+    `_at_rest` of the paths."""
     if not fixed:
         return 0
     who = np.array([k for k, _ in fixed])
     at = np.array([m for _, m in fixed])
     busy = int((at + steps[who]).max())
     last = xs.shape[1] - 1
-    k = np.arange(busy + 2)
-    idx = _index(k[None, :] - at[:, None], last)
-    fx, fy = xs[who[:, None], idx], ys[who[:, None], idx]
+    seen = _index(np.arange(busy + 1)[None, :] - at[:, None] + 1, last + 1)
     need = safety - TOLERANCE_M
-    waiting = np.minimum.accumulate(_closest_between(fx - xs[me, 0], fy - ys[me, 0], True).min(axis=0))
-    done_at = _closest_between(fx - xs[me, steps[me]], fy - ys[me, steps[me]], True).min(axis=0)
+    waiting = np.minimum.accumulate(rest[0][me, who[:, None], seen].min(axis=0))
+    done_at = rest[1][me, who[:, None], seen].min(axis=0)
     done = np.minimum.accumulate(done_at[::-1])[::-1]
     starts = np.arange(0, busy + DELAY_STEPS + 1, DELAY_STEPS)
     ok = ((starts == 0) | (waiting[_index(starts - 1, len(waiting) - 1)] >= need)) \
@@ -173,6 +188,7 @@ def schedule(paths: list[Trajectory], safety: float, hints: tuple["Schedule", ..
             if np.ptp(steps - took) <= HINT_STEPS and clear(xs, ys, steps, starts, safety):
                 return _timed(paths, _sooner(xs, ys, steps, starts, safety) if mirror else starts, steps)
     near = _near(paths, safety - TOLERANCE_M)
+    rest = _at_rest(xs, ys, steps)
     orders = [list(np.argsort(-steps, kind="stable")), list(range(n))]
     best: tuple[int, np.ndarray] | None = None
     for order in orders:
@@ -181,7 +197,7 @@ def schedule(paths: list[Trajectory], safety: float, hints: tuple["Schedule", ..
         starts = np.zeros(n, dtype=int)
         fixed: list[tuple[int, int]] = []
         for r in order:
-            m = _first_clear(r, [(k, a) for k, a in fixed if near[r, k]], xs, ys, steps, safety)
+            m = _first_clear(r, [(k, a) for k, a in fixed if near[r, k]], xs, ys, steps, safety, rest)
             if m is None or (best is not None and m + steps[r] >= best[0]):
                 break
             starts[r] = m
