@@ -217,11 +217,12 @@ def cc_turn(theta: float, kappa: float, sigma: float) -> list[Piece]:
     sign = 1.0 if theta > 0 else -1.0
     if a >= kappa**2 / sigma:
         lc = kappa / sigma
-        pieces = [Piece(0.0, sigma, lc), Piece(kappa, 0.0, (a - kappa**2 / sigma) / kappa), Piece(kappa, -sigma, lc)]
+        pieces = [Piece(sign * 0.0, sign * sigma, lc), Piece(sign * kappa, sign * 0.0, (a - kappa**2 / sigma) / kappa),
+                  Piece(sign * kappa, sign * -sigma, lc)]
     else:
         peak = math.sqrt(a * sigma)
-        pieces = [Piece(0.0, sigma, peak / sigma), Piece(peak, -sigma, peak / sigma)]
-    return [Piece(sign * p.k0, sign * p.sigma, p.length) for p in pieces if p.length > 0]
+        pieces = [Piece(sign * 0.0, sign * sigma, peak / sigma), Piece(sign * peak, sign * -sigma, peak / sigma)]
+    return [p for p in pieces if p.length > 0]
 
 
 @lru_cache(maxsize=64)
