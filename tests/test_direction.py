@@ -117,3 +117,21 @@ def test_paper_fields_have_a_continuous_direction(fid, fleet):
     # long side along the driving direction: the passes are longer than the field is wide
     assert np.median(p.passes.y1 - p.passes.y0) > 0
     assert (p.passes.x.max() - p.passes.x.min()) <= np.ptp(np.r_[p.passes.y0, p.passes.y1]) + p.passes.spacing_m
+
+
+def test_the_search_scores_continuity_only_where_the_long_side_runs_along_the_passes():
+    """Scored for the search (`long_only`), every rotation with the long side along y gets the same
+    discontinuous passes and lost length as when all are scored, bitwise; the others are not scored
+    (-1, NaN) and the rectangles are the same for all."""
+    u = Polygon([(0, 0), (60, 0), (60, 120), (40, 120), (40, 40), (20, 40), (20, 120), (0, 120)])
+    angles = np.arange(1.0, 181.0)
+    origin = (u.centroid.x, u.centroid.y)
+    full = score_rotations(u, u.buffer(-5), 4.0, 4.0, angles, origin)
+    part = score_rotations(u, u.buffer(-5), 4.0, 4.0, angles, origin, long_only=True)
+    long_y = full.long_side_y
+    assert 0 < long_y.sum() < len(angles)
+    assert np.array_equal(part.rect_area_m2, full.rect_area_m2) and np.array_equal(part.long_side_y, long_y)
+    assert np.array_equal(part.discontinuous_passes[long_y], full.discontinuous_passes[long_y])
+    assert np.array_equal(part.lost_length_m[long_y], full.lost_length_m[long_y])
+    assert (full.discontinuous_passes[long_y] > 0).any() and (full.discontinuous_passes[long_y] == 0).any()
+    assert (part.discontinuous_passes[~long_y] == -1).all() and np.isnan(part.lost_length_m[~long_y]).all()

@@ -47,12 +47,15 @@ def score_rotations(
     tolerance: float,
     angles_deg: np.ndarray,
     origin: tuple[float, float],
+    long_only: bool = False,
 ) -> RotationScores:
     """Bounding rectangle of the field and continuity of the working area along y, per rotation.
 
     A pass line counts as discontinuous when, besides the interval kept, it meets the working area
     in another interval longer than `tolerance`: slivers cut off by kinks of the outline do not count.
-    Holes (obstacles) are left out of the continuity test.
+    Holes (obstacles) are left out of the continuity test. `long_only`: continuity only of the
+    rotations with the long side along y (the only ones the search takes); the others get -1
+    discontinuous passes and no lost length (NaN).
     """
     o = np.asarray(origin)
     theta = np.radians(angles_deg)
@@ -61,8 +64,8 @@ def score_rotations(
     height = np.ptp(outline[..., 1], axis=1)
     long_y = height >= width
     edges = ring_edges(work, holes=False) - o
-    disc = np.zeros(len(theta), dtype=int)
-    lost = np.zeros(len(theta))
+    disc = np.where(long_y | (not long_only), 0, -1)
+    lost = np.where(long_y | (not long_only), 0.0, np.nan)
     idx = np.arange(len(theta))
     if len(idx) and len(edges):
         verts = edges[:, 0, :]
@@ -73,10 +76,13 @@ def score_rotations(
             rot_edges = rotate(edges, theta[sel])
             xv = rot_edges[:, :, 0, 0]
             xs = pass_positions(xv.min(axis=1), xv.max(axis=1), spacing)
-            starts, ends = intervals(rot_edges, xs)
+            scored = long_y[sel] if long_only else np.ones(len(sel), bool)
+            if not scored.any():
+                continue
+            starts, ends = intervals(rot_edges[scored], xs[scored])
             _, _, second, lost_len = longest_interval(starts, ends)
-            disc[sel] = (second > tolerance).sum(axis=1)
-            lost[sel] = lost_len.sum(axis=1)
+            disc[sel[scored]] = (second > tolerance).sum(axis=1)
+            lost[sel[scored]] = lost_len.sum(axis=1)
     return RotationScores(np.asarray(angles_deg, float), width * height, long_y, disc, lost)
 
 
@@ -101,11 +107,11 @@ def search_direction(
     origin = (float(c.x), float(c.y))
     half = angles[: len(angles) // 2]
     if len(angles) % 2 == 0 and np.allclose(angles[len(half):], half + 180.0):
-        h = score_rotations(field, work, spacing, tol, half, origin)
+        h = score_rotations(field, work, spacing, tol, half, origin, long_only=True)
         sc = RotationScores(angles, *(np.tile(v, 2) for v in (h.rect_area_m2, h.long_side_y, h.discontinuous_passes,
                                                              h.lost_length_m)))
     else:
-        sc = score_rotations(field, work, spacing, tol, angles, origin)
+        sc = score_rotations(field, work, spacing, tol, angles, origin, long_only=True)
     ok = sc.long_side_y & (sc.discontinuous_passes == 0)
     area = np.round(sc.rect_area_m2 / sc.rect_area_m2.max(), 9)
     if ok.any():

@@ -99,10 +99,10 @@ def _first_clear(me: int, fixed: list[tuple[int, int]], xs: np.ndarray, ys: np.n
     at = np.array([m for _, m in fixed])
     busy = int((at + steps[who]).max())
     last = xs.shape[1] - 1
-    seen = _index(np.arange(busy + 1)[None, :] - at[:, None] + 1, last + 1)
+    span = _index(np.arange(busy + 1)[None, :] - at[:, None] + 1, last + 1)
     need = safety - TOLERANCE_M
-    waiting = np.minimum.accumulate(rest[0][me, who[:, None], seen].min(axis=0))
-    done_at = rest[1][me, who[:, None], seen].min(axis=0)
+    waiting = np.minimum.accumulate(rest[0][me, who[:, None], span].min(axis=0))
+    done_at = rest[1][me, who[:, None], span].min(axis=0)
     done = np.minimum.accumulate(done_at[::-1])[::-1]
     starts = np.arange(0, busy + DELAY_STEPS + 1, DELAY_STEPS)
     ok = ((starts == 0) | (waiting[_index(starts - 1, len(waiting) - 1)] >= need)) \
