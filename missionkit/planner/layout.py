@@ -271,7 +271,8 @@ def _slacks(inner: BaseGeometry, cloud: tuple[np.ndarray, np.ndarray, np.ndarray
 
 def fit_depths(inner: BaseGeometry, passes: Passes, order: np.ndarray, start: float, dyn: TurnDynamics,
                mode: str, offsets: np.ndarray, tolerance: float = 0.01,
-               rigid: bool = False, own: OwnTurns | None = None) -> tuple[np.ndarray, tuple[Turn, ...]]:
+               rigid: bool = False, own: OwnTurns | None = None,
+               reference: tuple[Turn, ...] | None = None) -> tuple[np.ndarray, tuple[Turn, ...]]:
     """For every turn the shallowest headland (to `tolerance`) that keeps the robots inside `inner`.
 
     Each turn is solved on its own (its depth trims only the two pass ends it joins): secant steps
@@ -283,13 +284,15 @@ def fit_depths(inner: BaseGeometry, passes: Passes, order: np.ndarray, start: fl
     every stage ends with a check of all of them, and turns where another robot is outside after
     the last are fitted again probing every robot. A turn's depth trims both passes it joins
     alike, so its shape does not change with the depth: it moves along the passes, and its robot
-    points are sampled once and moved.
+    points are sampled once and moved. `reference`: the turns at depth `start` where the caller has
+    them already (`turns_for` at that depth).
     """
     n = len(order) - 1
     outer = np.unique([int(np.argmin(offsets)), int(np.argmax(offsets))])
     ends = passes.endpoints(0.0, order)
     back = -_units(ends)[:-1]
-    reference = tuple(_turn(ends, order, np.full(n, float(start)), j, dyn, mode) for j in range(n))
+    if reference is None:
+        reference = tuple(_turn(ends, order, np.full(n, float(start)), j, dyn, mode) for j in range(n))
     clouds: dict[tuple[float, tuple[int, ...]], tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
 
     def cloud(ds: float, probe: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -407,7 +410,8 @@ def plan_layout(field: BaseGeometry, name: str, direction: Direction, spacing: f
                 depths, turns = np.zeros(0), ()
             elif depth is None:
                 depths, turns = fit_depths(fit_inner, passes, order, guess, dyn, mode,
-                                           offsets if own is not None else extremes, rigid=rigid, own=own)
+                                           offsets if own is not None else extremes, rigid=rigid, own=own,
+                                           reference=turns)
             else:
                 depths = np.full(passes.count - 1, depth)
                 turns = turns_for(passes, order, depths, dyn, mode)
