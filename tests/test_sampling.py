@@ -89,3 +89,16 @@ def test_a_straight_is_sampled_at_its_marks_and_densely_on_its_ramps(length, fra
     assert np.all(gaps[ramp & (speed[1:] < 2.0 - 1e-9)] <= RAMP_DS_M + 1e-9)
     dv = np.diff(speed ** 2) / (2 * np.maximum(gaps, 1e-12))
     assert np.all(np.abs(dv) <= 0.5 + 1e-6)
+
+
+@settings(max_examples=60, deadline=None)
+@given(s=st.lists(st.floats(0.0, 50.0), max_size=120), a=st.lists(st.floats(-5.0, 55.0), max_size=30),
+       shared=st.integers(0, 5), side=st.sampled_from(["left", "right"]), ascending=st.booleans())
+def test_the_speed_profile_places_the_samples_among_the_curves_as_searchsorted_does(s, a, shared, side, ascending):
+    """Samples (ascending, some exactly at a curve's start or end, or not ascending at all) get the
+    same place among the curves' starts and ends as numpy's searchsorted gives them."""
+    from missionkit.planner.speed import _rank
+    s = np.round(np.array(s, float), 1)
+    s = np.sort(s) if ascending else s
+    a = np.sort(np.round(np.concatenate([a, s[:shared]]), 1))
+    assert np.array_equal(_rank(a, s, side), np.searchsorted(a, s, side=side))
