@@ -93,11 +93,12 @@ def own_turn_dynamics(fleet: Fleet, speed_m_s: float) -> TurnDynamics:
     )
 
 
-def realigned_trajectory(virtual: Trajectory, name: str, offset_m: float) -> Trajectory:
-    """The robot at `offset_m` when the fleet realigns during its U-turns (Fig. 6a): on every turn it
-    drives the virtual robot's own turn shifted by where it was at the turn's start (a translation,
-    not a parallel curve), so every robot drives the same turn at the same speed and the line, one
-    behind another in the headland, re-forms on the next pass with the robots' sides swapped."""
+def realigned_trajectories(virtual: Trajectory, names: tuple[str, ...], offsets: np.ndarray) -> tuple[Trajectory, ...]:
+    """Every robot (at `offsets`) when the fleet realigns during its U-turns (Fig. 6a): on every turn
+    it drives the virtual robot's own turn shifted by where it was at the turn's start (a
+    translation, not a parallel curve), so every robot drives the same turn at the same speed and
+    the line, one behind another in the headland, re-forms on the next pass with the robots' sides
+    swapped. What the robots share is worked out once."""
     turn = virtual.segment == SEGMENT_KINDS.index("turn")
     run_start = np.flatnonzero(turn & ~np.concatenate([[False], turn[:-1]]))
     runs_begun = np.cumsum(turn & ~np.concatenate([[False], turn[:-1]]))
@@ -107,18 +108,21 @@ def realigned_trajectory(virtual: Trajectory, name: str, offset_m: float) -> Tra
     inside = turn & (runs_begun > ended)
     ref[inside] = virtual.heading[run_start[runs_begun[inside] - 1]]
     sign[inside] = np.where((runs_begun[inside] - 1) % 2, -1.0, 1.0)
-    factor = np.where(inside, 1.0, 1 - sign * offset_m * virtual.curvature)
-    return _moved(virtual, name, sign * offset_m, ref, factor)
+    towards = np.sin(ref), np.cos(ref)
+    return tuple(_moved(virtual, name, sign * float(o), towards,
+                        np.where(inside, 1.0, 1 - sign * float(o) * virtual.curvature))
+                 for name, o in zip(names, offsets))
 
 
-def _moved(virtual: Trajectory, name: str, offset_m: np.ndarray | float, towards: np.ndarray,
+def _moved(virtual: Trajectory, name: str, offset_m: np.ndarray | float, towards: tuple[np.ndarray, np.ndarray],
            factor: np.ndarray) -> Trajectory:
-    """The virtual trajectory moved `offset_m` to the left of heading `towards`, curvature divided
-    and speed multiplied by `factor`, on the virtual robot's time stamps."""
+    """The virtual trajectory moved `offset_m` to the left of the heading whose sine and cosine are
+    `towards`, curvature divided and speed multiplied by `factor`, on the virtual robot's time stamps."""
+    sin, cos = towards
     return Trajectory(
         name=name,
-        x=virtual.x - offset_m * np.sin(towards),
-        y=virtual.y + offset_m * np.cos(towards),
+        x=virtual.x - offset_m * sin,
+        y=virtual.y + offset_m * cos,
         heading=virtual.heading,
         curvature=virtual.curvature / factor,
         speed=virtual.speed * factor,
@@ -128,10 +132,13 @@ def _moved(virtual: Trajectory, name: str, offset_m: np.ndarray | float, towards
     )
 
 
-def offset_trajectory(virtual: Trajectory, name: str, offset_m: float) -> Trajectory:
-    """The parallel curve at `offset_m` (left positive): curvature c/(1 − o·c), speed v·(1 − o·c),
-    the virtual robot's time stamps, so the fleet stays on one rotation centre."""
-    return _moved(virtual, name, offset_m, virtual.heading, 1 - offset_m * virtual.curvature)
+def offset_trajectories(virtual: Trajectory, names: tuple[str, ...], offsets: np.ndarray) -> tuple[Trajectory, ...]:
+    """Every robot's parallel curve at its offset (left positive, eq. 10, 13): curvature c/(1 − o·c),
+    speed v·(1 − o·c), the virtual robot's time stamps, so the fleet stays on one rotation centre;
+    the heading's sine and cosine worked out once for all."""
+    towards = np.sin(virtual.heading), np.cos(virtual.heading)
+    return tuple(_moved(virtual, name, float(o), towards, 1 - float(o) * virtual.curvature)
+                 for name, o in zip(names, offsets))
 
 
 @dataclass(frozen=True)

@@ -14,7 +14,7 @@ from missionkit.errors import InputError
 from missionkit.planner.path_planning.maneuvers import OwnTurns, canonical_gap, canonical_paths, placed
 from missionkit.planner.sampling import Leg, rest_to_rest
 from missionkit.planner.timing import schedule
-from missionkit.planner.formation import offset_trajectory
+from missionkit.planner.formation import offset_trajectories
 from missionkit.planner.trajectory import SEGMENT_KINDS, Trajectory
 
 TURN = SEGMENT_KINDS.index("turn")
@@ -83,7 +83,7 @@ def own_path_trajectories(virtual: Trajectory, names: tuple[str, ...], offsets: 
     `schedule` gives so that no two robots come closer than `safety_m`. The virtual robot's own turn
     is stretched to the fleet's turn time (a reference only). Raises InputError when no start times
     keep the robots apart in some turn."""
-    offset = [offset_trajectory(virtual, n, float(o)) for n, o in zip(names, offsets)]
+    offset = offset_trajectories(virtual, names, offsets)
     vparts: list[dict] = []
     timings = []
     shift, nxt = 0.0, 0

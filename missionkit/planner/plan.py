@@ -22,8 +22,8 @@ from missionkit.errors import InputError
 from missionkit.field import Field
 from missionkit.fleet import Fleet
 from missionkit.planner.direction import Direction, search_direction
-from missionkit.planner.formation import (RobotCheck, TurnDynamics, check_robot, label_work, offset_trajectory,
-                                          own_turn_dynamics, realigned_trajectory, turn_dynamics)
+from missionkit.planner.formation import (RobotCheck, TurnDynamics, check_robot, label_work, offset_trajectories,
+                                          own_turn_dynamics, realigned_trajectories, turn_dynamics)
 from missionkit.planner.headland_generator import Headland, headland_for, ring_regions, sweeps
 from missionkit.planner.headland_generator.rounds import EXTRA_ROUNDS, MAX_ROUNDS, own_copy
 from missionkit.planner.headland_generator.paths import round_loops
@@ -456,8 +456,7 @@ def _best(tried: Iterator[_Route], field: Field, fleet: Fleet, dyn: TurnDynamics
                 failed.append(f"{field.name}: {e}")
                 continue
         else:
-            robot_path = realigned_trajectory if rigid else offset_trajectory
-            moved = tuple(robot_path(virtual, n, o) for n, o in zip(names, fleet.offsets_m))
+            moved = (realigned_trajectories if rigid else offset_trajectories)(virtual, names, np.asarray(fleet.offsets_m))
         robots = tuple(label_work(t, mainland) for t in moved)
         worst = max(clearance_violation(inner, t.x, t.y) for t in robots)
         cov = coverage(field.polygon, list(robots), fleet.vehicle.working_width_m, apart=False) if several else None
