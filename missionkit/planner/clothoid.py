@@ -176,7 +176,7 @@ def _clothoid_displacement(k0: float, sigma: float, s: float) -> tuple[float, fl
     return ch * dc - sh * ds, m * (sh * dc + ch * ds)
 
 
-CHAIN_LOOP_MAX = 64  # chains this short are walked in plain floats (1.6 µs a piece; numpy's setup costs 110 µs)
+CHAIN_LOOP_MAX = 64  # chains this short are walked in plain floats (`_displacement1` inlined; numpy's setup costs 110 µs)
 
 
 def chain(pieces: list[Piece], x0: float, y0: float, h0: float) -> np.ndarray:
@@ -184,9 +184,20 @@ def chain(pieces: list[Piece], x0: float, y0: float, h0: float) -> np.ndarray:
     if len(pieces) <= CHAIN_LOOP_MAX:
         x, y, h = x0, y0, h0
         rows = [(x, y, h)]
+        cos, sin = math.cos, math.sin
         for p in pieces:
             k0, sigma, length = p.k0, p.sigma, p.length
-            dx, dy = _displacement1(h, k0, sigma, -length if p.reverse else length)
+            s = -length if p.reverse else length
+            if abs(sigma) < 1e-12:
+                if abs(k0) < 1e-12:
+                    dx, dy = s * cos(h), s * sin(h)
+                else:
+                    e = h + k0 * s
+                    dx, dy = (sin(e) - sin(h)) / k0, (cos(h) - cos(e)) / k0
+            else:
+                cx, cy = _clothoid_displacement(k0, sigma, s)
+                c, t = cos(h), sin(h)
+                dx, dy = c * cx - t * cy, t * cx + c * cy
             x, y, h = x + dx, y + dy, h + k0 * length + 0.5 * sigma * length**2
             rows.append((x, y, h))
         return np.array(rows, dtype=float)
