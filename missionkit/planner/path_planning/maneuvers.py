@@ -45,10 +45,6 @@ def _lane_change(offset_m: float, kappa: float, sigma: float) -> tuple[tuple[Pie
     return lane_change(offset_m, kappa, sigma), lane_change_forward(offset_m, kappa, sigma)
 
 
-def _left(h: float) -> np.ndarray:
-    return np.array([-math.sin(h), math.cos(h)])
-
-
 def robot_paths(name: str, end: tuple[float, float, float], start: tuple[float, float, float],
                 offsets: np.ndarray, kappa: float, sigma: float, mode: str
                 ) -> list[tuple[tuple[float, float, float], tuple[Piece, ...]]]:
@@ -57,12 +53,13 @@ def robot_paths(name: str, end: tuple[float, float, float], start: tuple[float, 
     Every robot ends at its own place (its offset, left of the next pass's direction)."""
     ex, ey, eh = (float(v) for v in end)
     sx, sy, sh = (float(v) for v in start)
+    le, ls = (-math.sin(eh), math.cos(eh)), (-math.sin(sh), math.cos(sh))
     out = []
     if name == "independent":
-        for o in offsets:
-            a = np.array([ex, ey]) + o * _left(eh)
-            b = np.array([sx, sy]) + o * _left(sh)
-            out.append(((float(a[0]), float(a[1]), eh), own_uturn((a[0], a[1], eh), b, kappa, sigma, mode)))
+        for o in (float(v) for v in offsets):
+            ax, ay = ex + o * le[0], ey + o * le[1]
+            b = (sx + o * ls[0], sy + o * ls[1])
+            out.append(((ax, ay, eh), own_uturn((ax, ay, eh), b, kappa, sigma, mode)))
         return out
     if name != "realign-before":
         raise ValueError(f"no own paths for maneuver {name!r}")
@@ -72,10 +69,10 @@ def robot_paths(name: str, end: tuple[float, float, float], start: tuple[float, 
     entry = (ex + run * math.cos(eh), ey + run * math.sin(eh), eh)
     exit_ = (sx - run * math.cos(sh), sy - run * math.sin(sh))
     column = own_uturn(entry, exit_, kappa, sigma, mode)
-    for o, f, (inward, outward) in zip(offsets, forward, changes):
-        a = np.array([ex, ey]) + o * _left(eh)
-        pieces = inward + tuple(line(run - f)) + column + tuple(line(run - f)) + outward
-        out.append(((float(a[0]), float(a[1]), eh), tuple(p for p in pieces if p.length > 0)))
+    for o, f, (inward, outward) in zip((float(v) for v in offsets), forward.tolist(), changes):
+        gap = tuple(line(run - f))
+        pieces = inward + gap + column + gap + outward
+        out.append(((ex + o * le[0], ey + o * le[1], eh), tuple(p for p in pieces if p.length > 0)))
     return out
 
 
