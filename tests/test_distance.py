@@ -1,5 +1,6 @@
-"""Distances from many robot positions to a room's boundary: the vectorised measures equal GEOS's
-point by point, and the least per group skips only points that cannot be the least."""
+"""Distances from many robot positions to a room's boundary, and whether they leave it: the
+vectorised measures equal GEOS's point by point, the least per group skips only points that cannot
+be the least, and a polyline test first changes no turn's answer."""
 from __future__ import annotations
 
 import math
@@ -73,3 +74,31 @@ def test_the_least_is_found_just_past_a_measured_point(step):
         x = np.full(count, 30.0)
         least = least_signed_distance(room, x, y, np.zeros(count, int), 1)
         assert least[0] == signed_distance(room, x[vertex:vertex + 1], y[vertex:vertex + 1])[0]
+
+
+@settings(max_examples=60, deadline=None)
+@given(ring=star_rings(), seed=st.integers(0, 2**32 - 1), radius=st.floats(5.0, 90.0),
+       count=st.integers(0, 400), groups=st.integers(1, 12), step=st.floats(0.01, 3.0),
+       jumble=st.booleans(), on_edge=st.integers(0, 3))
+def test_the_turns_left_by_a_robot_are_those_a_point_test_finds(ring, seed, radius, count, groups, step, jumble,
+                                                                on_edge):
+    """The headland fit's last check (each turn's run of points tested as one polyline first): the
+    turns with a point outside a star-shaped room, or on its boundary (some points put on its
+    vertices), are exactly those a point-by-point containment test finds, for runs of one turn's
+    points, single points and jumbled orders."""
+    from missionkit.planner.layout import _outside
+
+    rng = np.random.default_rng(seed)
+    room = Polygon(ring)
+    shapely.prepare(room)
+    x, y = _walks(rng, count, radius, step, room, False)
+    if count and on_edge:
+        at = rng.integers(0, count, on_edge)
+        x[at], y[at] = ring[at % len(ring), 0], ring[at % len(ring), 1]
+    turn = np.sort(rng.integers(0, groups, count))
+    if jumble:
+        order = rng.permutation(count)
+        x, y, turn = x[order], y[order], turn[order]
+    expected = np.zeros(groups, bool)
+    expected[turn[~shapely.contains_xy(room, x, y)]] = True
+    assert np.array_equal(_outside(room, x, y, turn, groups), expected)

@@ -193,9 +193,27 @@ def turns_outside(inner: BaseGeometry, turns: tuple[Turn, ...], offsets: np.ndar
     """Per turn, whether a robot at `offsets` leaves `inner` on some sample: turn_slacks(...) < 0,
     without measuring the distances (the fit's final check needs only the sign)."""
     px, py, owner = _robot_points(turns, offsets, ds, rigid, own)
-    out = np.zeros(len(turns), bool)
-    if len(px):
-        out[owner[~shapely.contains_xy(inner, px, py)]] = True
+    return _outside(inner, px, py, owner, len(turns))
+
+
+def _outside(inner: BaseGeometry, x: np.ndarray, y: np.ndarray, turn: np.ndarray, count: int) -> np.ndarray:
+    """Per turn (0..count-1), whether one of its points lies outside `inner` (on its boundary
+    counts as outside). Each run of one turn's points is tested first as the polyline through
+    them: where `inner` holds that line properly (its boundary untouched), it holds every point."""
+    out = np.zeros(count, bool)
+    if len(x) == 0:
+        return out
+    first = np.flatnonzero(np.concatenate([[True], turn[1:] != turn[:-1]]))
+    size = np.diff(np.append(first, len(x)))
+    run = np.repeat(np.arange(len(first)), size)
+    held = np.zeros(len(first), bool)
+    long = size >= 2
+    if long.any():
+        mine = long[run]
+        line_of = np.cumsum(long) - 1
+        held[long] = shapely.contains_properly(inner, shapely.linestrings(x[mine], y[mine], indices=line_of[run[mine]]))
+    todo = ~held[run]
+    out[turn[todo][~shapely.contains_xy(inner, x[todo], y[todo])]] = True
     return out
 
 
@@ -263,9 +281,7 @@ def _slacks(inner: BaseGeometry, cloud: tuple[np.ndarray, np.ndarray, np.ndarray
     who = owner[sel]
     qx, qy = px[sel] + move[who, 0], py[sel] + move[who, 1]
     if not signed:
-        out = np.zeros(count, bool)
-        out[who[~shapely.contains_xy(inner, qx, qy)]] = True
-        return out[active]
+        return _outside(inner, qx, qy, who, count)[active]
     return least_signed_distance(inner, qx, qy, who, count)[active]
 
 
