@@ -170,27 +170,19 @@ def _robot_trajectory(name: str, k: int, tr: Trajectory, turns: list[_Turn], shi
             "heading": np.concatenate([tr.heading[a], path["heading"][last]]), "curvature": np.zeros(2 * count),
             "speed": np.zeros(2 * count), "t": np.concatenate([t0 + tau, t0 + dur]),
             "segment": np.full(2 * count, TURN), "reverse": np.zeros(2 * count, bool)}
-    shift = np.zeros(n)
     starts = np.concatenate([[0], b + 1])
-    for j, u in enumerate(turns):
-        shift[starts[j]:] = u.shift
-    shift[starts[-1]:] = shift_end
+    shift = np.repeat([u.shift for u in turns] + [shift_end], np.diff(np.append(starts, n)))
     base = {"x": tr.x, "y": tr.y, "heading": tr.heading, "curvature": tr.curvature, "speed": tr.speed,
             "t": tr.t + shift, "segment": tr.segment, "reverse": tr.backwards}
     patch = np.where(late, n + len(owner) + count + np.arange(count), n + last)
     src = {f: np.concatenate([base[f], path[f], hold[f]]) for f in base}
     for f in ("x", "y", "heading", "curvature", "segment"):
         src[f][patch] = base[f][b]
-    blocks = []
-    for j in range(count):
-        blocks.append(np.arange(starts[j], a[j] + 1))
-        if wait[j]:
-            blocks.append(np.array([n + len(owner) + j]))
-        blocks.append(n + np.arange(last[j] - sizes[j] + 1, last[j] + 1))
-        if late[j]:
-            blocks.append(np.array([n + len(owner) + count + j]))
-    blocks.append(np.arange(starts[-1], n))
-    idx = np.concatenate(blocks)
+    turn = np.arange(count)
+    begin = np.column_stack([starts[:-1], n + len(owner) + turn, n + last - sizes + 1, n + len(owner) + count + turn])
+    size = np.column_stack([a + 1 - starts[:-1], wait, sizes, late]).astype(int)
+    begin, size = np.append(begin.ravel(), starts[-1]), np.append(size.ravel(), n - starts[-1])
+    idx = np.repeat(begin - (np.cumsum(size) - size), size) + np.arange(int(size.sum()))
     out = {f: v[idx] for f, v in src.items()}
     rev = out.pop("reverse").astype(bool)
     return Trajectory(name=name, reverse=rev if rev.any() else None, **out)
