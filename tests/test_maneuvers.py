@@ -345,7 +345,8 @@ def test_compare_figures_are_those_of_the_plans_and_auto_picks_the_soonest_done(
 def test_the_headland_fit_samples_each_robot_where_its_own_path_runs(own_plans, maneuver):
     """The fit's robot points (own paths planned once per turn shape and moved into place) are the
     samples of each robot's own path planned where the turn is, robot by robot, for the robots asked,
-    at the fit's coarse spacing (where only those are sampled) and at its check spacing."""
+    at the fit's coarse spacing (where only those are sampled) and at its check spacing; the column
+    that realign-before's robots all drive is sampled once, not once a robot."""
     from missionkit.planner.clothoid import sample_pieces
     from missionkit.planner.layout import _robot_points
     from missionkit.planner.plan import uturn_dynamics
@@ -358,12 +359,18 @@ def test_the_headland_fit_samples_each_robot_where_its_own_path_runs(own_plans, 
         px, py, owner = _robot_points(turns, offsets, ds, own=own, pick=pick)
         for j, turn in enumerate(turns):
             paths = own.paths(turn.start, turn.end, offsets)
-            ref = []
+            ref, shared = [], 0
             for k in pick:
-                pose, pieces = paths[int(k)]
+                pose, pieces, common = paths[int(k)]
                 smp = sample_pieces(list(pieces), chain(list(pieces), *pose), ds)
                 ref.append(np.column_stack([smp["x"], smp["y"]]))
+                if common is not None:
+                    shared = int(np.count_nonzero((smp["piece"][:-1] >= common.first)
+                                                  & (smp["piece"][:-1] < common.stop)))
             ref = np.vstack(ref)
             got = np.column_stack([px[owner == j], py[owner == j]])
-            assert got.shape == ref.shape
-            assert np.abs(got - ref).max() < 1e-6
+            assert len(got) == len(ref) - (len(pick) - 1) * shared
+            assert (maneuver == "realign-before") == (shared > 0)
+            apart = np.hypot(got[:, None, 0] - ref[None, :, 0], got[:, None, 1] - ref[None, :, 1])
+            assert apart.min(axis=0).max() < 1e-6
+            assert apart.min(axis=1).max() < 1e-6

@@ -156,19 +156,24 @@ def _robot_points(turns: tuple[Turn, ...], offsets: np.ndarray, ds: float, rigid
 def _own_points(turns: tuple[Turn, ...], offsets: np.ndarray, ds: float, own: OwnTurns,
                 pick: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Samples of the own paths (`own.paths` between the turn's ends) of the robots at `pick`,
-    planned once per turn shape and moved into place. Coarser than CHECK_DS_M only the robots asked
-    for are sampled (the fit's first steps probe two); at CHECK_DS_M all of them at once, since the
-    fit's last check asks for every robot."""
+    planned once per turn shape and moved into place; a part all robots drive alike is sampled
+    once. Coarser than CHECK_DS_M only the robots asked for are sampled (the fit's first steps
+    probe two); at CHECK_DS_M all of them at once, since the fit's last check asks for every robot."""
     used = [j for j, turn in enumerate(turns) if turn.pieces]
     if not used:
         return np.zeros(0), np.zeros(0), np.zeros(0, int)
     gaps = [canonical_gap(turns[j].start, turns[j].end[:2]) for j in used]
     shapes = {gap: i for i, gap in enumerate(dict.fromkeys(gaps))}
-    picked = []
     robots = None if ds <= CHECK_DS_M else tuple(int(k) for k in pick)
-    for x, y, bounds in canonical_samples(own, tuple(shapes), tuple(float(o) for o in offsets), ds, robots):
-        idx = np.concatenate([np.arange(bounds[k], bounds[k + 1]) for k in (pick if robots is None else range(len(pick)))])
-        picked.append((x[idx], y[idx]))
+    want = np.ones(len(pick) + 1, bool)
+    if robots is None:
+        want = np.zeros(len(offsets) + 1, bool)
+        want[pick] = True
+        want[-1] = True
+    picked = []
+    for x, y, owner in canonical_samples(own, tuple(shapes), tuple(float(o) for o in offsets), ds, robots):
+        keep = want[owner]
+        picked.append((x[keep], y[keep]))
     shape_of = [shapes[gap] for gap in gaps]
     count = np.array([len(picked[i][0]) for i in shape_of])
     cx = np.concatenate([picked[i][0] for i in shape_of])

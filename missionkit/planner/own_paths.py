@@ -69,8 +69,8 @@ def _canonical_trajectories(own: OwnTurns, keys: list[tuple[float, float]], robo
     """Every robot's own path through the canonical U-turn of every gap in `keys`, sampled from rest
     to rest; all in one pass."""
     paths = [canonical_paths(own, key, robots) for key in keys]
-    legs = [Leg("turn", pose, pieces) for each in paths for pose, pieces, _ in each]
-    done = rest_to_rest(legs, turn_speed, cruise, accel, [chained for each in paths for *_, chained in each])
+    legs = [Leg("turn", pose, pieces) for each in paths for pose, pieces, _, _ in each]
+    done = rest_to_rest(legs, turn_speed, cruise, accel, [chained for each in paths for _, _, chained, _ in each])
     n = len(robots)
     return {key: done[k * n:(k + 1) * n] for k, key in enumerate(keys)}
 

@@ -47,10 +47,11 @@ def _lane_change(offset_m: float, kappa: float, sigma: float) -> tuple[tuple[Pie
 
 def robot_paths(name: str, end: tuple[float, float, float], start: tuple[float, float, float],
                 offsets: np.ndarray, kappa: float, sigma: float, mode: str
-                ) -> list[tuple[tuple[float, float, float], tuple[Piece, ...]]]:
+                ) -> list[tuple[tuple[float, float, float], tuple[Piece, ...], Shared | None]]:
     """Per robot (at `offsets`, left of the driving direction), its start pose and pieces through the
-    U-turn that the virtual robot would drive from pose `end` to pose `start`, under maneuver `name`.
-    Every robot ends at its own place (its offset, left of the next pass's direction)."""
+    U-turn that the virtual robot would drive from pose `end` to pose `start`, under maneuver `name`,
+    and the part of them every robot drives alike (realign-before's column), or None. Every robot
+    ends at its own place (its offset, left of the next pass's direction)."""
     ex, ey, eh = (float(v) for v in end)
     sx, sy, sh = (float(v) for v in start)
     le, ls = (-math.sin(eh), math.cos(eh)), (-math.sin(sh), math.cos(sh))
@@ -59,7 +60,7 @@ def robot_paths(name: str, end: tuple[float, float, float], start: tuple[float, 
         for o in (float(v) for v in offsets):
             ax, ay = ex + o * le[0], ey + o * le[1]
             b = (sx + o * ls[0], sy + o * ls[1])
-            out.append(((ax, ay, eh), own_uturn((ax, ay, eh), b, kappa, sigma, mode)))
+            out.append(((ax, ay, eh), own_uturn((ax, ay, eh), b, kappa, sigma, mode), None))
         return out
     if name != "realign-before":
         raise ValueError(f"no own paths for maneuver {name!r}")
@@ -71,9 +72,21 @@ def robot_paths(name: str, end: tuple[float, float, float], start: tuple[float, 
     column = own_uturn(entry, exit_, kappa, sigma, mode)
     for o, f, (inward, outward) in zip((float(v) for v in offsets), forward.tolist(), changes):
         gap = tuple(line(run - f))
-        pieces = inward + gap + column + gap + outward
-        out.append(((ex + o * le[0], ey + o * le[1], eh), tuple(p for p in pieces if p.length > 0)))
+        before = tuple(p for p in inward + gap if p.length > 0)
+        after = tuple(p for p in gap + outward if p.length > 0)
+        out.append(((ex + o * le[0], ey + o * le[1], eh), before + column + after,
+                    Shared(len(before), len(before) + len(column), entry)))
     return out
+
+
+@dataclass(frozen=True)
+class Shared:
+    """Pieces first..stop-1 of a robot's own path, which every robot drives alike from pose `start`
+    (realign-before's column): chained from there, their samples are the same for all of them."""
+
+    first: int
+    stop: int
+    start: tuple[float, float, float]
 
 
 def canonical_gap(end: tuple[float, float, float], start: tuple[float, float]) -> tuple[float, float]:
@@ -92,17 +105,33 @@ def placed(x: np.ndarray, y: np.ndarray, end: tuple[float, float, float]) -> tup
     return end[0] + c * x - s * y, end[1] + s * x + c * y
 
 
+def _chained(pose: tuple[float, float, float], path: tuple[Piece, ...], shared: Shared | None,
+             column: np.ndarray | None) -> np.ndarray:
+    """A path's chained poses; its `shared` part chained from that part's own start (`column`, when
+    chained already), so that every robot's poses along it are the same."""
+    if shared is None:
+        return chain(list(path), *pose)
+    if column is None:
+        column = chain(list(path[shared.first:shared.stop]), *shared.start)
+    x, y, h = (float(v) for v in column[-1])
+    return np.vstack([chain(list(path[:shared.first]), *pose)[:-1], column[:-1],
+                      chain(list(path[shared.stop:]), x, y, h)])
+
+
 @lru_cache(maxsize=1024)
 def canonical_paths(own: OwnTurns, gap: tuple[float, float], offsets: tuple[float, ...]
-                    ) -> tuple[tuple[tuple[float, float, float], tuple[Piece, ...], np.ndarray], ...]:
+                    ) -> tuple[tuple[tuple[float, float, float], tuple[Piece, ...], np.ndarray, Shared | None], ...]:
     """Every robot's own path through the canonical U-turn with this gap (from the origin heading
-    +y): start pose, pieces and their chained poses; planned once for the headland fit, which
-    samples it twice, and the timing of the turn."""
+    +y): start pose, pieces, their chained poses and the part all robots share; planned once for
+    the headland fit, which samples it twice, and the timing of the turn."""
     out = []
-    for pose, path in own.paths((0.0, 0.0, math.pi / 2), (*gap, -math.pi / 2), np.asarray(offsets)):
-        poses = chain(list(path), *pose)
+    column = None
+    for pose, path, shared in own.paths((0.0, 0.0, math.pi / 2), (*gap, -math.pi / 2), np.asarray(offsets)):
+        poses = _chained(pose, path, shared, column)
+        if shared is not None and column is None:
+            column = poses[shared.first:shared.stop + 1]
         poses.setflags(write=False)
-        out.append((pose, path, poses))
+        out.append((pose, path, poses, shared))
     return tuple(out)
 
 
@@ -110,32 +139,43 @@ def canonical_paths(own: OwnTurns, gap: tuple[float, float], offsets: tuple[floa
 def canonical_samples(own: OwnTurns, gaps: tuple[tuple[float, float], ...], offsets: tuple[float, ...],
                       ds: float, robots: tuple[int, ...] | None = None
                       ) -> tuple[tuple[np.ndarray, np.ndarray, np.ndarray], ...]:
-    """Per gap, the own path of every robot (or of those at `robots`, in that order) through the
-    canonical U-turn with that gap, sampled every `ds` (all gaps' and robots' pieces at once), its
-    end included: (x, y) of the robots one after another, and where each robot's samples begin
-    (the k-th robot's are bounds[k]:bounds[k + 1])."""
-    pieces, starts, ends, counts = [], [], [], []
+    """Per gap, the own paths of every robot (or of those at `robots`) through the canonical U-turn
+    with that gap, sampled every `ds` (all gaps' and robots' pieces at once), each path's end
+    included: x, y and each sample's robot (its place among those sampled), -1 for the samples of
+    the part all robots share, which are taken once."""
+    pieces, starts, ends, counts, owners = [], [], [], [], []
     for gap in gaps:
         paths = canonical_paths(own, gap, offsets)
-        for pose, path, chained in (paths if robots is None else [paths[k] for k in robots]):
-            pieces += path
-            starts.append(chained[:-1])
+        taken = False
+        for k, (pose, path, chained, shared) in enumerate(paths if robots is None else [paths[r] for r in robots]):
+            every = np.arange(len(path))
+            if shared is None:
+                keep, owner = every, np.full(len(path), k)
+            else:
+                mine = (every < shared.first) | (every >= shared.stop)
+                keep = every if not taken else every[mine]
+                owner = np.where(mine, k, -1)[keep]
+                taken = True
+            pieces += [path[i] for i in keep.tolist()]
+            starts.append(chained[keep])
             ends.append(chained[-1])
-            counts.append(len(path))
+            counts.append(len(keep))
+            owners.append(owner)
     n = len(offsets) if robots is None else len(robots)
     if not pieces:
-        return tuple((np.zeros(0), np.zeros(0), np.zeros(n + 1, int)) for _ in gaps)
+        return tuple((np.zeros(0), np.zeros(0), np.zeros(0, int)) for _ in gaps)
     smp = sample_pieces(pieces, np.vstack(starts + [ends[-1][None, :]]), ds)
-    robot = np.repeat(np.arange(len(counts)), counts)[smp["piece"][:-1]]
-    cut = np.searchsorted(robot, np.arange(len(counts) + 1))
+    entry = np.repeat(np.arange(len(counts)), counts)
+    cut = np.searchsorted(entry[smp["piece"][:-1]], np.arange(len(counts) + 1))
     tips = np.array(ends)
     x = np.insert(smp["x"][:-1], cut[1:], tips[:, 0])
     y = np.insert(smp["y"][:-1], cut[1:], tips[:, 1])
+    owner = np.insert(np.concatenate(owners)[smp["piece"][:-1]], cut[1:], np.tile(np.arange(n), len(gaps)))
     first = cut + np.arange(len(cut))
     out = []
     for k in range(len(gaps)):
         a, b = first[k * n], first[(k + 1) * n]
-        out.append((x[a:b], y[a:b], first[k * n:(k + 1) * n + 1] - a))
+        out.append((x[a:b], y[a:b], owner[a:b]))
     return tuple(out)
 
 
@@ -155,5 +195,5 @@ class OwnTurns:
     mode: str
 
     def paths(self, end: tuple[float, float, float], start: tuple[float, float, float],
-              offsets: np.ndarray) -> list[tuple[tuple[float, float, float], tuple[Piece, ...]]]:
+              offsets: np.ndarray) -> list[tuple[tuple[float, float, float], tuple[Piece, ...], Shared | None]]:
         return robot_paths(self.name, end, start, offsets, self.kappa, self.sigma, self.mode)
