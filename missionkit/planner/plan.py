@@ -180,6 +180,18 @@ def _sweeps_ahead(area: BaseGeometry, spacing: float, dyn: TurnDynamics, first: 
         yield pool.submit(sweeps, own_copy(area), spacing, 1 / dyn.curvature_1_m, rounds)
 
 
+@contextmanager
+def _coverage_ahead(field: BaseGeometry, robots: tuple[Trajectory, ...], width_m: float,
+                    wanted: bool) -> Iterator[Future | None]:
+    """The robots' `coverage` of the field worked out on a second thread while their clearance and
+    limits are checked (mostly GEOS and numpy, which let go of Python's lock); None when not `wanted`."""
+    if not wanted:
+        yield None
+        return
+    with ThreadPoolExecutor(max_workers=1) as pool:
+        yield pool.submit(coverage, field, list(robots), width_m, apart=False)
+
+
 def _rounds_to_fill(cell: BaseGeometry, width: float) -> int:
     """Rounds of `width` that reach the middle of a cell (its inscribed circle's centre)."""
     centre = polylabel(cell, tolerance=0.1)
@@ -379,6 +391,7 @@ class _Route:
     covered: float = -1.0
     twice: float = 0.0
     timings: tuple = ()
+    checks: tuple[RobotCheck, ...] = ()
 
 
 def _ways(split, stepped) -> list[tuple[str, tuple]]:
@@ -458,9 +471,11 @@ def _best(tried: Iterator[_Route], field: Field, fleet: Fleet, dyn: TurnDynamics
         else:
             moved = (realigned_trajectories if rigid else offset_trajectories)(virtual, names, np.asarray(fleet.offsets_m))
         robots = tuple(label_work(t, mainland) for t in moved)
-        worst = max(clearance_violation(inner, t.x, t.y) for t in robots)
-        cov = coverage(field.polygon, list(robots), fleet.vehicle.working_width_m, apart=False) if several else None
-        done.append(dataclasses.replace(r, virtual=virtual, robots=robots, worst=worst, timings=timings,
+        with _coverage_ahead(field.polygon, robots, fleet.vehicle.working_width_m, several) as ahead:
+            worst = max(clearance_violation(inner, t.x, t.y) for t in robots)
+            checks = tuple(check_robot(t, fleet.vehicle.wheelbase_m) for t in robots) if worst == 0 else ()
+            cov = ahead.result() if ahead is not None else None
+        done.append(dataclasses.replace(r, virtual=virtual, robots=robots, worst=worst, timings=timings, checks=checks,
                                         covered=cov.field if cov else 0.0, twice=cov.overlap if cov else 0.0))
         if worst == 0 and (not several or (done[-1].covered >= GOOD_COVER and done[-1].twice <= MAX_TWICE)):
             return done[-1]
@@ -578,7 +593,7 @@ def plan(field: Field, fleet: Fleet, headland_m: float | None = None) -> FleetPl
         legs=tuple(legs),
         virtual=virtual,
         robots=robots,
-        checks=tuple(check_robot(r, fleet.vehicle.wheelbase_m) for r in robots),
+        checks=chosen.checks or tuple(check_robot(r, fleet.vehicle.wheelbase_m) for r in robots),
         warnings=tuple(warnings),
         turn_timings=tuple(chosen.timings),
     )
