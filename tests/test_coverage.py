@@ -2,6 +2,7 @@
 union of many runs is taken in two halves at once) and in whatever order the robots drive them."""
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -11,8 +12,8 @@ from shapely.geometry import box
 import shapely
 import shapely.affinity
 
-from missionkit.planner.coverage import OVERLAP_M, SPLIT_RUNS, coverage
-from missionkit.planner.trajectory import SEGMENT_KINDS, polyline
+from missionkit.planner.coverage import OVERLAP_M, SPLIT_RUNS, coverage, same_work
+from missionkit.planner.trajectory import SEGMENT_KINDS, Trajectory, polyline
 
 
 @settings(max_examples=15, deadline=None)
@@ -44,6 +45,8 @@ def test_side_by_side_passes_tile_the_field_exactly(n, length, d, angle, seed, m
     assert math.isclose(cov.by_kind_m2["pass"], each[~headland].sum(), rel_tol=1e-9)
     assert math.isclose(cov.by_kind_m2.get("headland", 0.0), each[headland].sum(), rel_tol=1e-9)
     assert math.isclose(cov.field, cov.worked_m2 / field.area, rel_tol=1e-12)
+    serial = coverage(field, trajs, d, apart=False, split=False)
+    assert (serial.field, serial.overlap, serial.by_kind_m2) == (cov.field, cov.overlap, cov.by_kind_m2)
 
 
 @settings(max_examples=25, deadline=None)
@@ -78,3 +81,36 @@ def test_a_robots_worked_runs_are_its_sampled_curve_worked_wide(radius, sweep, s
     assert math.isclose(cov.by_kind_m2["pass"], swath(np.vstack([pts[first + gap], away[-1]])), rel_tol=1e-9)
     assert math.isclose(cov.by_kind_m2["headland"], (straight + radius * sweep) * width,
                         rel_tol=0.2 * (sweep / k) ** 2)
+
+
+def _waiting_in_turns(traj: Trajectory, wait_s: float) -> Trajectory:
+    """The same path with the robot at rest `wait_s` at the start of every turn interval (the sample
+    repeated), the clock moved on by as much from there: what re-timing a U-turn does."""
+    turn = np.flatnonzero(traj.segment[:-1] == SEGMENT_KINDS.index("turn"))
+    at = np.sort(np.concatenate([np.arange(len(traj.t)), turn]))
+    again = np.concatenate([[False], at[1:] == at[:-1]])
+    return Trajectory(traj.name, traj.x[at], traj.y[at], traj.heading[at], traj.curvature[at], traj.speed[at],
+                      traj.t[at] + wait_s * np.cumsum(again), traj.segment[at])
+
+
+def test_work_is_the_same_where_only_the_clock_and_the_idle_legs_differ():
+    """Two fleets work the same (so the same coverage of any field) when their worked runs match
+    point for point: waiting in the turns changes nothing, a pass point moved by a nanometre, a
+    pass sample relabelled or a robot left out does."""
+    kinds = np.array([SEGMENT_KINDS.index(k) for k in
+                      ("pass", "pass", "pass", "turn", "turn", "turn", "pass", "pass", "headland", "headland", "headland")])
+    pts = np.array([[0, 0], [5, 0], [10, 0], [12, 1], [12, 3], [10, 4], [5, 4], [0, 4], [-2, 6], [-2, 10], [3, 12]], float)
+    fleet = [polyline(f"r{k}", pts + [0.0, 0.5 * k], kinds, 1.0) for k in range(3)]
+    waited = [_waiting_in_turns(t, 2.0 + k) for k, t in enumerate(fleet)]
+    assert all(len(w.t) > len(t.t) and w.t[-1] > t.t[-1] for w, t in zip(waited, fleet))
+    assert same_work(fleet, waited)
+    field = box(-5, -5, 20, 20)
+    a, b = coverage(field, fleet, 1.0, apart=False), coverage(field, waited, 1.0, apart=False)
+    assert (a.field, a.overlap) == (b.field, b.overlap)
+    moved = fleet[1].x.copy()
+    moved[1] += 1e-9
+    assert not same_work(fleet, fleet[:1] + [dataclasses.replace(fleet[1], x=moved)] + fleet[2:])
+    relabelled = fleet[2].segment.copy()
+    relabelled[6] = SEGMENT_KINDS.index("turn")
+    assert not same_work(fleet, fleet[:2] + [dataclasses.replace(fleet[2], segment=relabelled)])
+    assert not same_work(fleet, fleet[:2])

@@ -59,6 +59,12 @@ def _runs(trajs: list[Trajectory]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return xy[at], run, seg[first]
 
 
+def same_work(a: list[Trajectory] | tuple[Trajectory, ...], b: list[Trajectory] | tuple[Trajectory, ...]) -> bool:
+    """Whether two sets of trajectories work the same: the same worked runs, point for point, so
+    their `coverage` of any field is the same."""
+    return all(np.array_equal(u, v) for u, v in zip(_runs(list(a)), _runs(list(b))))
+
+
 def _buffered(points: np.ndarray, run: np.ndarray, width_m: float) -> np.ndarray:
     """Each worked run (its `points`, `run` ascending from 0) buffered by half the working width (and
     OVERLAP_M), square-ended. Side by side, neighbours' swath edges would otherwise lie within
@@ -85,9 +91,10 @@ def _groups(points: np.ndarray, run: np.ndarray, kinds: np.ndarray) -> list[np.n
     return [order[: len(order) // 2], order[len(order) // 2:]]
 
 
-def _worked(points: np.ndarray, run: np.ndarray, kinds: np.ndarray, width_m: float) -> tuple[np.ndarray, BaseGeometry]:
+def _worked(points: np.ndarray, run: np.ndarray, kinds: np.ndarray, width_m: float,
+            split: bool = True) -> tuple[np.ndarray, BaseGeometry]:
     """The runs' swaths and their union, taken in two `_groups` (at once where there are SPLIT_RUNS
-    or more runs: GEOS lets go of Python's lock, so a second core shortens the wait)."""
+    or more runs and `split`: GEOS lets go of Python's lock, so a second core shortens the wait)."""
     groups = [g for g in _groups(points, run, kinds) if len(g)]
 
     def work(group: np.ndarray) -> tuple[np.ndarray, BaseGeometry]:
@@ -100,7 +107,7 @@ def _worked(points: np.ndarray, run: np.ndarray, kinds: np.ndarray, width_m: flo
 
     if len(groups) == 1:
         return work(groups[0])
-    if len(kinds) < SPLIT_RUNS:
+    if len(kinds) < SPLIT_RUNS or not split:
         done = [work(g) for g in groups]
     else:
         with ThreadPoolExecutor(max_workers=1) as pool:
@@ -126,11 +133,13 @@ def min_separation(trajs: list[Trajectory]) -> float:
     return best
 
 
-def coverage(field: BaseGeometry, trajs: list[Trajectory], width_m: float, apart: bool = True) -> Coverage:
+def coverage(field: BaseGeometry, trajs: list[Trajectory], width_m: float, apart: bool = True,
+             split: bool = True) -> Coverage:
     """Coverage of the field by the worked segments of every robot, and the overlap; and how close
-    the robots come (`apart`; None when not asked for)."""
+    the robots come (`apart`; None when not asked for). `split`: the swaths' union may take a second
+    thread (the caller's own thread being free to wait)."""
     points, run, kinds = _runs(trajs)
-    geoms, union = _worked(points, run, kinds, width_m) if len(kinds) else (np.zeros(0, object), shapely.Polygon())
+    geoms, union = _worked(points, run, kinds, width_m, split) if len(kinds) else (np.zeros(0, object), shapely.Polygon())
     areas = shapely.area(geoms) if len(geoms) else np.zeros(0)
     out = np.zeros(len(geoms), bool)
     if len(geoms):

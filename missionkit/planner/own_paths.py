@@ -76,14 +76,16 @@ def _canonical_trajectories(own: OwnTurns, keys: list[tuple[float, float]], robo
 
 
 def own_path_trajectories(virtual: Trajectory, names: tuple[str, ...], offsets: np.ndarray, own: OwnTurns,
-                          turn_speed: float, cruise: float, accel: float, safety_m: float
+                          turn_speed: float, cruise: float, accel: float, safety_m: float,
+                          offset: tuple[Trajectory, ...] | None = None
                           ) -> tuple[Trajectory, tuple[Trajectory, ...], tuple[TurnTiming, ...]]:
     """The virtual trajectory (halted at every U-turn's ends) re-timed, and every robot's trajectory:
     its parallel curve outside the U-turns, its own path (`own`) through each, started at the time
     `schedule` gives so that no two robots come closer than `safety_m`. The virtual robot's own turn
     is stretched to the fleet's turn time (a reference only). Raises InputError when no start times
-    keep the robots apart in some turn."""
-    offset = offset_trajectories(virtual, names, offsets)
+    keep the robots apart in some turn. `offset`: the robots' parallel curves along `virtual`
+    (`offset_trajectories`), where the caller has them already."""
+    offset = offset_trajectories(virtual, names, offsets) if offset is None else offset
     vparts: list[dict] = []
     timings = []
     shift, nxt = 0.0, 0

@@ -6,7 +6,7 @@ import math
 from collections import Counter
 from collections.abc import Iterator
 from concurrent.futures import Future, ThreadPoolExecutor
-from contextlib import contextmanager
+from contextlib import ExitStack, contextmanager
 from dataclasses import dataclass
 
 import numpy as np
@@ -28,7 +28,7 @@ from missionkit.planner.headland_generator import Headland, headland_for, ring_r
 from missionkit.planner.headland_generator.rounds import EXTRA_ROUNDS, MAX_ROUNDS, own_copy
 from missionkit.planner.headland_generator.paths import round_loops
 from missionkit.planner.clothoid import Piece
-from missionkit.planner.coverage import coverage
+from missionkit.planner.coverage import coverage, same_work
 from missionkit.planner.decomposition import cut_at_steps, decompose, monotone_cells
 from missionkit.planner.path_planning.maneuvers import OWN_PATH_MANEUVERS, OwnTurns
 from missionkit.planner.path_planning.ring import ring_path
@@ -182,14 +182,16 @@ def _sweeps_ahead(area: BaseGeometry, spacing: float, dyn: TurnDynamics, first: 
 
 @contextmanager
 def _coverage_ahead(field: BaseGeometry, robots: tuple[Trajectory, ...], width_m: float,
-                    wanted: bool) -> Iterator[Future | None]:
-    """The robots' `coverage` of the field worked out on a second thread while their clearance and
-    limits are checked (mostly GEOS and numpy, which let go of Python's lock); None when not `wanted`."""
+                    wanted: bool, split: bool = True) -> Iterator[Future | None]:
+    """The robots' `coverage` of the field worked out on a second thread while the main one goes on
+    (the coverage is mostly GEOS, which lets go of Python's lock); None when not `wanted`. Robots that
+    take the U-turns on paths of their own work what their parallel curves work: that coverage is
+    worked out while their own paths are timed: on one thread (`split` False), as the main one is busy."""
     if not wanted:
         yield None
         return
     with ThreadPoolExecutor(max_workers=1) as pool:
-        yield pool.submit(coverage, field, list(robots), width_m, apart=False)
+        yield pool.submit(coverage, field, list(robots), width_m, apart=False, split=split)
 
 
 def _rounds_to_fill(cell: BaseGeometry, width: float) -> int:
@@ -460,20 +462,31 @@ def _best(tried: Iterator[_Route], field: Field, fleet: Fleet, dyn: TurnDynamics
         virtual = route_trajectory(r.legs, turn_speed, cruise, accel, halt=("turn",) if own else ())
         mainland = mainland_of(r.cells)
         names = tuple(rb.name for rb in fleet.robots)
+        offsets = np.asarray(fleet.offsets_m)
+        width = fleet.vehicle.working_width_m
         timings: tuple[TurnTiming, ...] = ()
-        if own is not None:
-            try:
-                virtual, moved, timings = own_path_trajectories(virtual, names, np.asarray(fleet.offsets_m), own,
-                                                                udyn.turn_speed_m_s, cruise, accel, fleet.safety_m)
-            except InputError as e:
-                failed.append(f"{field.name}: {e}")
-                continue
-        else:
-            moved = (realigned_trajectories if rigid else offset_trajectories)(virtual, names, np.asarray(fleet.offsets_m))
-        robots = tuple(label_work(t, mainland) for t in moved)
-        with _coverage_ahead(field.polygon, robots, fleet.vehicle.working_width_m, several) as ahead:
+        with ExitStack() as stack:
+            early = None
+            if own is not None:
+                offset = offset_trajectories(virtual, names, offsets)
+                guess = tuple(label_work(t, mainland) for t in offset) if several else ()
+                early = stack.enter_context(_coverage_ahead(field.polygon, guess, width, several, split=False))
+                try:
+                    virtual, moved, timings = own_path_trajectories(virtual, names, offsets, own, udyn.turn_speed_m_s,
+                                                                    cruise, accel, fleet.safety_m, offset)
+                except InputError as e:
+                    failed.append(f"{field.name}: {e}")
+                    continue
+            else:
+                moved = (realigned_trajectories if rigid else offset_trajectories)(virtual, names, offsets)
+            robots = tuple(label_work(t, mainland) for t in moved)
+            if early is not None and not same_work(robots, guess):
+                early.result()
+                early = None
+            late = stack.enter_context(_coverage_ahead(field.polygon, robots, width, several and early is None))
             worst = max(clearance_violation(inner, t.x, t.y) for t in robots)
             checks = tuple(check_robot(t, fleet.vehicle.wheelbase_m) for t in robots) if worst == 0 else ()
+            ahead = early if early is not None else late
             cov = ahead.result() if ahead is not None else None
         done.append(dataclasses.replace(r, virtual=virtual, robots=robots, worst=worst, timings=timings, checks=checks,
                                         covered=cov.field if cov else 0.0, twice=cov.overlap if cov else 0.0))
