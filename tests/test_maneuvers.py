@@ -21,7 +21,7 @@ from missionkit.planner.clothoid import cc_turn, chain
 from missionkit.planner.coverage import coverage, min_separation
 from missionkit.planner.formation import own_turn_dynamics
 from missionkit.planner.plan import plan
-from missionkit.planner.timing import schedule, separation, waiting_s
+from missionkit.planner.timing import clear, schedule, separation, waiting_s
 from missionkit.planner.trajectory import SEGMENT_KINDS
 from test_formation import make_fleet, near_convex
 
@@ -285,6 +285,29 @@ def test_paths_whose_boxes_overlap_but_that_stay_apart_are_driven_at_once():
         1.0, 1.0, 1.0, halt=("turn",))
     plan_ = schedule([go(0.0, 0.0, 20.0), go(0.0, 5.0, 14.0)], 2.0)
     assert plan_ is not None and plan_.delays_s == (0.0, 0.0)
+
+
+@settings(max_examples=40, deadline=None)
+@given(n=st.integers(2, 6), seed=st.integers(0, 2**16), safety=st.floats(0.5, 4.0))
+def test_robots_are_clear_when_every_robot_is_clear_of_the_others(n, seed, safety):
+    """Robots on gridded paths (random walks, each its own length) started at random instants: one
+    robot is clear of the others exactly when it is clear of each of them, checked as a pair on
+    its own (whichever robot of the fleet finishes last), and the fleet is clear exactly when
+    every robot is."""
+    rng = np.random.default_rng(seed)
+    steps = rng.integers(1, 30, n)
+    walk = np.cumsum(rng.normal(0.0, 0.4, (2, n, int(steps.max()) + 1)), axis=2) + rng.uniform(-3, 3, (2, n, 1))
+    xs, ys = walk[0], walk[1]
+    for k in range(n):
+        xs[k, steps[k] + 1:], ys[k, steps[k] + 1:] = xs[k, steps[k]], ys[k, steps[k]]
+    for _ in range(5):
+        starts = rng.integers(0, 40, n)
+        each = []
+        for r in range(n):
+            pairs = [clear(xs[[r, j]], ys[[r, j]], steps[[r, j]], starts[[r, j]], safety) for j in range(n) if j != r]
+            each.append(clear(xs, ys, steps, starts, safety, only=r))
+            assert each[-1] == all(pairs)
+        assert clear(xs, ys, steps, starts, safety) == all(each)
 
 
 def test_a_turn_like_one_already_timed_keeps_its_start_times_only_where_they_stay_clear():

@@ -138,28 +138,34 @@ def _first_clear(me: int, fixed: list[tuple[int, int]], xs: np.ndarray, ys: np.n
     return None
 
 
-def clear(xs: np.ndarray, ys: np.ndarray, steps: np.ndarray, starts: np.ndarray, safety: float) -> bool:
+def clear(xs: np.ndarray, ys: np.ndarray, steps: np.ndarray, starts: np.ndarray, safety: float,
+          only: int | None = None) -> bool:
     """Whether robots on gridded paths started at `starts` (grid instants) keep `safety` (less
     TOLERANCE_M) from each other at every instant, moving linearly between grid instants: while
-    they wait at their starts, drive, and stand at their ends."""
+    they wait at their starts, drive, and stand at their ends. `only`: the pairs of that robot alone
+    (the others' pairs do not depend on its start)."""
     n = len(steps)
     k = np.arange(int((starts + steps).max()) + 2)
     idx = _index(k[None, :] - starts[:, None], steps[:, None])
     rx, ry = xs[np.arange(n)[:, None], idx], ys[np.arange(n)[:, None], idx]
-    i, j = np.triu_indices(n, 1)
+    if only is None:
+        i, j = np.triu_indices(n, 1)
+    else:
+        j = np.delete(np.arange(n), only)
+        i = np.full(len(j), only)
     return bool((_closest_between(rx[i] - rx[j], ry[i] - ry[j]) >= safety - TOLERANCE_M).all())
 
 
 def _sooner(xs: np.ndarray, ys: np.ndarray, steps: np.ndarray, starts: np.ndarray, safety: float) -> np.ndarray:
     """Clear start times moved earlier, robot by robot (latest first, sweeps until none moves),
-    while they stay clear."""
+    while they stay clear: only the moved robot's pairs need checking again."""
     moved = True
     while moved:
         moved = False
         for r in np.argsort(-starts, kind="stable"):
             while starts[r] >= DELAY_STEPS:
                 starts[r] -= DELAY_STEPS
-                if not clear(xs, ys, steps, starts, safety):
+                if not clear(xs, ys, steps, starts, safety, only=int(r)):
                     starts[r] += DELAY_STEPS
                     break
                 moved = True
