@@ -397,3 +397,20 @@ def test_the_headland_fit_samples_each_robot_where_its_own_path_runs(own_plans, 
             apart = np.hypot(got[:, None, 0] - ref[None, :, 0], got[:, None, 1] - ref[None, :, 1])
             assert apart.min(axis=0).max() < 1e-6
             assert apart.min(axis=1).max() < 1e-6
+
+
+@pytest.mark.parametrize("maneuver", OWN)
+def test_the_route_is_chosen_alike_when_the_coverage_is_worked_out_again(own_plans, maneuver, monkeypatch):
+    """The coverage that chooses the route is worked out from the robots' parallel curves while
+    their own paths are timed; where the timed robots did not work the same, it is worked out again
+    from them, and the same route (the same trajectories) comes out."""
+    import missionkit.planner.plan as planner
+    p = own_plans[("F3", maneuver)]
+    asked = []
+    monkeypatch.setattr(planner, "same_work", lambda a, b: asked.append(len(a)) and False)
+    again = plan(p.field, p.fleet)
+    assert asked == [len(p.robots)]
+    assert [r.name for r in again.robots] == [r.name for r in p.robots]
+    for a, b in zip(again.robots, p.robots):
+        assert np.array_equal(a.x, b.x) and np.array_equal(a.t, b.t) and np.array_equal(a.segment, b.segment)
+    assert again.warnings == p.warnings

@@ -28,7 +28,7 @@ from missionkit.planner.headland_generator import Headland, headland_for, ring_r
 from missionkit.planner.headland_generator.rounds import EXTRA_ROUNDS, MAX_ROUNDS, own_copy
 from missionkit.planner.headland_generator.paths import round_loops
 from missionkit.planner.clothoid import Piece
-from missionkit.planner.coverage import coverage, same_work
+from missionkit.planner.coverage import Coverage, coverage, same_work
 from missionkit.planner.decomposition import cut_at_steps, decompose, monotone_cells
 from missionkit.planner.path_planning.maneuvers import OWN_PATH_MANEUVERS, OwnTurns
 from missionkit.planner.path_planning.ring import ring_path
@@ -182,16 +182,24 @@ def _sweeps_ahead(area: BaseGeometry, spacing: float, dyn: TurnDynamics, first: 
 
 @contextmanager
 def _coverage_ahead(field: BaseGeometry, robots: tuple[Trajectory, ...], width_m: float,
-                    wanted: bool, split: bool = True) -> Iterator[Future | None]:
-    """The robots' `coverage` of the field worked out on a second thread while the main one goes on
-    (the coverage is mostly GEOS, which lets go of Python's lock); None when not `wanted`. Robots that
-    take the U-turns on paths of their own work what their parallel curves work: that coverage is
-    worked out while their own paths are timed: on one thread (`split` False), as the main one is busy."""
+                    wanted: bool) -> Iterator[Future | None]:
+    """The robots' `coverage` of the field worked out on a second thread while the main one checks
+    their clearance and limits (the coverage is mostly GEOS, which lets go of Python's lock); None
+    when not `wanted`."""
     if not wanted:
         yield None
         return
     with ThreadPoolExecutor(max_workers=1) as pool:
-        yield pool.submit(coverage, field, list(robots), width_m, apart=False, split=split)
+        yield pool.submit(coverage, field, list(robots), width_m, apart=False)
+
+
+def _parallel_coverage(field: BaseGeometry, curves: tuple[Trajectory, ...], mainland: BaseGeometry,
+                       width_m: float) -> tuple[tuple[Trajectory, ...], Coverage]:
+    """What robots on these parallel curves work (`label_work` in `mainland`) and its coverage of the
+    field, on one thread: robots that take the U-turns on paths of their own work what their
+    parallel curves work, and this is worked out while their own paths are timed on the main one."""
+    worked = tuple(label_work(t, mainland) for t in curves)
+    return worked, coverage(field, list(worked), width_m, apart=False, split=False)
 
 
 def _rounds_to_fill(cell: BaseGeometry, width: float) -> int:
@@ -469,8 +477,9 @@ def _best(tried: Iterator[_Route], field: Field, fleet: Fleet, dyn: TurnDynamics
             early = None
             if own is not None:
                 offset = offset_trajectories(virtual, names, offsets)
-                guess = tuple(label_work(t, mainland) for t in offset) if several else ()
-                early = stack.enter_context(_coverage_ahead(field.polygon, guess, width, several, split=False))
+                if several:
+                    pool = stack.enter_context(ThreadPoolExecutor(max_workers=1))
+                    early = pool.submit(_parallel_coverage, field.polygon, offset, own_copy(mainland), width)
                 try:
                     virtual, moved, timings = own_path_trajectories(virtual, names, offsets, own, udyn.turn_speed_m_s,
                                                                     cruise, accel, fleet.safety_m, offset)
@@ -480,14 +489,15 @@ def _best(tried: Iterator[_Route], field: Field, fleet: Fleet, dyn: TurnDynamics
             else:
                 moved = (realigned_trajectories if rigid else offset_trajectories)(virtual, names, offsets)
             robots = tuple(label_work(t, mainland) for t in moved)
-            if early is not None and not same_work(robots, guess):
-                early.result()
-                early = None
+            alike = pool.submit(lambda got=robots, guess=early: same_work(got, guess.result()[0])) \
+                if early is not None else None
             late = stack.enter_context(_coverage_ahead(field.polygon, robots, width, several and early is None))
             worst = max(clearance_violation(inner, t.x, t.y) for t in robots)
             checks = tuple(check_robot(t, fleet.vehicle.wheelbase_m) for t in robots) if worst == 0 else ()
-            ahead = early if early is not None else late
-            cov = ahead.result() if ahead is not None else None
+            if alike is not None:
+                cov = early.result()[1] if alike.result() else coverage(field.polygon, list(robots), width, apart=False)
+            else:
+                cov = late.result() if late is not None else None
         done.append(dataclasses.replace(r, virtual=virtual, robots=robots, worst=worst, timings=timings, checks=checks,
                                         covered=cov.field if cov else 0.0, twice=cov.overlap if cov else 0.0))
         if worst == 0 and (not several or (done[-1].covered >= GOOD_COVER and done[-1].twice <= MAX_TWICE)):
