@@ -414,3 +414,33 @@ def test_the_route_is_chosen_alike_when_the_coverage_is_worked_out_again(own_pla
     for a, b in zip(again.robots, p.robots):
         assert np.array_equal(a.x, b.x) and np.array_equal(a.t, b.t) and np.array_equal(a.segment, b.segment)
     assert again.warnings == p.warnings
+
+
+@pytest.mark.parametrize("maneuver", OWN)
+def test_the_robots_clearance_is_their_parallel_curves_outside_the_turns_and_their_own_paths_in_them(
+        own_plans, maneuver):
+    """Robots on paths of their own in the U-turns are checked against the field in two parts (the
+    first while their own paths are timed): their parallel curves outside the U-turns, and their
+    samples in the U-turns (the virtual robot's re-timed trajectory has the same samples as the
+    route it was timed from). Together these are every sample they drive: against rooms shrunk until
+    they leave them, the two parts' worst equals the worst over their whole trajectories."""
+    from missionkit.planner.formation import offset_trajectories
+    from missionkit.planner.layout import clearance_violation
+    turn = SEGMENT_KINDS.index("turn")
+    for f, _ in PAPER:
+        p = own_plans[(f, maneuver)]
+        curves = offset_trajectories(p.virtual, tuple(r.name for r in p.robots), np.asarray(p.fleet.offsets_m))
+        outside_turns = np.concatenate([np.column_stack([c.x, c.y])[c.segment != turn] for c in curves])
+        got = {tuple(v) for v in np.column_stack([np.concatenate([r.x for r in p.robots]),
+                                                  np.concatenate([r.y for r in p.robots])]).tolist()}
+        assert {tuple(v) for v in outside_turns.tolist()} <= got
+        seen = 0
+        for shrink in (0.5, 2.0, 6.0):
+            room = p.field.polygon.buffer(-p.fleet.vehicle.working_width_m / 2 - shrink)
+            whole = max(clearance_violation(room, r.x, r.y) for r in p.robots)
+            parts = max(max(clearance_violation(room, c.x[c.segment != turn], c.y[c.segment != turn]) for c in curves),
+                        max(clearance_violation(room, r.x[r.segment == turn], r.y[r.segment == turn])
+                            for r in p.robots))
+            assert parts == whole
+            seen += whole > 0
+        assert seen

@@ -193,13 +193,19 @@ def _coverage_ahead(field: BaseGeometry, robots: tuple[Trajectory, ...], width_m
         yield pool.submit(coverage, field, list(robots), width_m, apart=False)
 
 
+TURN = SEGMENT_KINDS.index("turn")
+
+
 def _parallel_coverage(field: BaseGeometry, curves: tuple[Trajectory, ...], mainland: BaseGeometry,
-                       width_m: float) -> tuple[tuple[Trajectory, ...], Coverage]:
-    """What robots on these parallel curves work (`label_work` in `mainland`) and its coverage of the
-    field, on one thread: robots that take the U-turns on paths of their own work what their
-    parallel curves work, and this is worked out while their own paths are timed on the main one."""
+                       inner: BaseGeometry, width_m: float) -> tuple[tuple[Trajectory, ...], Coverage, float]:
+    """For robots that take the U-turns on paths of their own, what they do outside the U-turns, as
+    their parallel curves do it, worked out on one thread while their own paths are timed on the
+    main one: their work (`label_work` in `mainland`), its coverage of the field, and how far the
+    worst of their samples outside the U-turns lies outside `inner`."""
     worked = tuple(label_work(t, mainland) for t in curves)
-    return worked, coverage(field, list(worked), width_m, apart=False, split=False)
+    shapely.prepare(inner)
+    worst = max(clearance_violation(inner, t.x[t.segment != TURN], t.y[t.segment != TURN]) for t in curves)
+    return worked, coverage(field, list(worked), width_m, apart=False, split=False), worst
 
 
 def _rounds_to_fill(cell: BaseGeometry, width: float) -> int:
@@ -479,7 +485,8 @@ def _best(tried: Iterator[_Route], field: Field, fleet: Fleet, dyn: TurnDynamics
                 offset = offset_trajectories(virtual, names, offsets)
                 if several:
                     pool = stack.enter_context(ThreadPoolExecutor(max_workers=1))
-                    early = pool.submit(_parallel_coverage, field.polygon, offset, own_copy(mainland), width)
+                    early = pool.submit(_parallel_coverage, field.polygon, offset, own_copy(mainland), own_copy(inner),
+                                        width)
                 try:
                     virtual, moved, timings = own_path_trajectories(virtual, names, offsets, own, udyn.turn_speed_m_s,
                                                                     cruise, accel, fleet.safety_m, offset)
@@ -489,15 +496,23 @@ def _best(tried: Iterator[_Route], field: Field, fleet: Fleet, dyn: TurnDynamics
             else:
                 moved = (realigned_trajectories if rigid else offset_trajectories)(virtual, names, offsets)
             robots = tuple(label_work(t, mainland) for t in moved)
-            alike = pool.submit(lambda got=robots, guess=early: same_work(got, guess.result()[0])) \
-                if early is not None else None
-            late = stack.enter_context(_coverage_ahead(field.polygon, robots, width, several and early is None))
-            worst = max(clearance_violation(inner, t.x, t.y) for t in robots)
-            checks = tuple(check_robot(t, fleet.vehicle.wheelbase_m) for t in robots) if worst == 0 else ()
-            if alike is not None:
-                cov = early.result()[1] if alike.result() else coverage(field.polygon, list(robots), width, apart=False)
+            wheelbase = fleet.vehicle.wheelbase_m
+            if early is not None:
+                after = pool.submit(lambda got=robots, guess=early: (same_work(got, guess.result()[0]),
+                                                                     tuple(check_robot(t, wheelbase) for t in got)))
+                turning = max(clearance_violation(inner, t.x[t.segment == TURN], t.y[t.segment == TURN])
+                              for t in robots)
+                alike, checks = after.result()
+                _, cov, rest = early.result()
+                worst = max(turning, rest)
+                if not alike:
+                    cov = coverage(field.polygon, list(robots), width, apart=False)
+                checks = checks if worst == 0 else ()
             else:
-                cov = late.result() if late is not None else None
+                with _coverage_ahead(field.polygon, robots, width, several) as late:
+                    worst = max(clearance_violation(inner, t.x, t.y) for t in robots)
+                    checks = tuple(check_robot(t, wheelbase) for t in robots) if worst == 0 else ()
+                    cov = late.result() if late is not None else None
         done.append(dataclasses.replace(r, virtual=virtual, robots=robots, worst=worst, timings=timings, checks=checks,
                                         covered=cov.field if cov else 0.0, twice=cov.overlap if cov else 0.0))
         if worst == 0 and (not several or (done[-1].covered >= GOOD_COVER and done[-1].twice <= MAX_TWICE)):
