@@ -413,6 +413,22 @@ def test_a_straight_longer_than_the_region_is_measured_at_its_ends():
     assert inside[0] == 0.0
 
 
+def test_the_first_sample_over_is_found_in_every_run_however_many_lie_just_outside_before_it():
+    """Rays that run just outside the room (less than the tolerance) for many samples before they
+    leave it: each run's first sample over is found, past the first few looked at, as one run alone."""
+    from missionkit.planner.clearance import fleet_clearance
+
+    clear = fleet_clearance(box(0.0, 0.0, 100.0, 100.0), np.array([0.0]))
+    s = np.arange(40) * 0.5
+    rays = [(s, 100.0 + 0.001 * s), (50.0 + s, 100.0 + np.where(s < 12.0, 0.01, 1.0)), (s + 10.0, np.full(40, 50.0))]
+    x = np.concatenate([r[0] for r in rays])
+    y = np.concatenate([r[1] for r in rays])
+    h = np.zeros(len(x))
+    found = clear.first_overs(x, y, h, [40, 40, 40], 0.0152)
+    assert found.tolist() == [31, 24, -1]
+    assert [clear.first_over(rx, ry, np.zeros(40), 0.0152) for rx, ry in rays] == [31, 24, None]
+
+
 @settings(max_examples=60, deadline=None)
 @given(ring=star_rings(), seed=st.integers(0, 2**32 - 1), radius=st.floats(5.0, 90.0),
        count=st.integers(1, 300), jumble=st.booleans())
@@ -450,6 +466,11 @@ def test_clearance_checks_equal_the_point_by_point_answer(ring, seed, radius, co
     for tolerance in (0.0, 1e-9, 0.3):
         over = np.flatnonzero(expected > tolerance)
         assert clear.first_over(x, y, h, tolerance) == (int(over[0]) if len(over) else None)
+        cuts = np.sort(rng.choice(np.arange(1, count), size=min(count - 1, int(rng.integers(0, 6))), replace=False))
+        sizes = np.diff(np.concatenate([[0], cuts, [count]]))
+        runs = np.split(np.arange(count), cuts)
+        firsts = [clear.first_over(x[r], y[r], h[r], tolerance) for r in runs]
+        assert clear.first_overs(x, y, h, sizes, tolerance).tolist() == [-1 if f is None else f for f in firsts]
     reach = 12.0
     deep = region.buffer(-reach, join_style="mitre", mitre_limit=10.0)
     if not deep.is_empty:

@@ -50,6 +50,47 @@ def fleet_clearance(inner: BaseGeometry, offsets: np.ndarray):
                 return int(cand[over[0]])
         return None
 
+    def first_overs(x: np.ndarray, y: np.ndarray, heading: np.ndarray, sizes: np.ndarray,
+                    tolerance: float) -> np.ndarray:
+        """`first_over` of each run of the samples (runs of consecutive `sizes`), all runs at once:
+        the index within its run of the first sample over `tolerance`, -1 where none is."""
+        sizes = np.asarray(sizes, int)
+        px = x[None, :] - offsets[:, None] * np.sin(heading)[None, :]
+        py = y[None, :] + offsets[:, None] * np.cos(heading)[None, :]
+        run = np.repeat(np.arange(len(sizes)), sizes)
+        inside = np.ones(px.shape, bool)
+        todo = np.ones(px.shape, bool)
+        long = sizes >= 2
+        if long.any():
+            mine = long[run]
+            rank = (np.cumsum(long) - 1)[run[mine]]
+            ids = (np.arange(len(offsets))[:, None] * int(long.sum()) + rank[None, :]).ravel()
+            lines = shapely.linestrings(px[:, mine].ravel(), py[:, mine].ravel(), indices=ids)
+            held = shapely.covers(inner, lines).reshape(len(offsets), -1)
+            todo[:, mine] = ~held[:, rank]
+        if todo.any():
+            inside[todo] = shapely.contains_xy(inner, px[todo], py[todo])
+        bad = np.flatnonzero(~inside.all(axis=0))
+        first = np.concatenate([[0], np.cumsum(sizes)[:-1]])
+        cut = np.searchsorted(bad, np.append(first, len(x)))
+        found = np.full(len(sizes), -1)
+        pending = [r for r in range(len(sizes)) if cut[r + 1] > cut[r]]
+        k = 0
+        while pending:
+            cand = [bad[cut[r] + k:min(cut[r] + k + FIRST_BATCH, cut[r + 1])] for r in pending]
+            every = np.concatenate(cand)
+            over = violation(x[every], y[every], heading[every]) > tolerance
+            at, left = 0, []
+            for r, c in zip(pending, cand):
+                hit = np.flatnonzero(over[at:at + len(c)])
+                at += len(c)
+                if len(hit):
+                    found[r] = int(c[hit[0]]) - first[r]
+                elif cut[r] + k + FIRST_BATCH < cut[r + 1]:
+                    left.append(r)
+            pending, k = left, k + FIRST_BATCH
+        return found
+
     def segments(a: np.ndarray, b: np.ndarray) -> np.ndarray:
         """The same for whole straights of the fleet centre a -> b (rows): exact where every robot's
         straight lies inside, sampled where one does not."""
@@ -57,6 +98,7 @@ def fleet_clearance(inner: BaseGeometry, offsets: np.ndarray):
 
     violation.segments = segments
     violation.first_over = first_over
+    violation.first_overs = first_overs
     x0, y0, x1, y1 = inner.bounds if not inner.is_empty else (0.0, 0.0, 0.0, 0.0)
     violation.extent = math.hypot(x1 - x0, y1 - y0)
     return violation

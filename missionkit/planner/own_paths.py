@@ -171,7 +171,7 @@ def _robot_trajectory(name: str, k: int, tr: Trajectory, turns: list[_Turn], shi
     hold = {"x": np.concatenate([tr.x[a], path["x"][last]]), "y": np.concatenate([tr.y[a], path["y"][last]]),
             "heading": np.concatenate([tr.heading[a], path["heading"][last]]), "curvature": np.zeros(2 * count),
             "speed": np.zeros(2 * count), "t": np.concatenate([t0 + tau, t0 + dur]),
-            "segment": np.full(2 * count, TURN), "reverse": np.zeros(2 * count, bool)}
+            "segment": np.full(2 * count, TURN, np.uint8), "reverse": np.zeros(2 * count, bool)}
     starts = np.concatenate([[0], b + 1])
     shift = np.repeat([u.shift for u in turns] + [shift_end], np.diff(np.append(starts, n)))
     base = {"x": tr.x, "y": tr.y, "heading": tr.heading, "curvature": tr.curvature, "speed": tr.speed,

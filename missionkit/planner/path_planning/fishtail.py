@@ -65,20 +65,16 @@ def reach(clearance, pose: np.ndarray, sign: float, longest: float) -> float:
     return float(d[bad - 1]) if bad > 0 else 0.0
 
 
-def _swath(a: np.ndarray, b: np.ndarray, width: float):
-    """The strip a fleet `width` wide works driving straight from a to b."""
-    if np.hypot(*(b - a)) < 1e-9:
-        return shapely.Polygon()
-    return shapely.LineString([a, b]).buffer(width / 2, cap_style="flat")
-
-
-def _vertex_distances(ta: np.ndarray, ua: np.ndarray, tb: np.ndarray, ub: np.ndarray) -> tuple[float, float]:
-    """Distances from ta forward along ua and from tb back along ub to where the two lines meet."""
-    m = np.column_stack([ua, ub])
-    if abs(np.linalg.det(m)) < 1e-9:
-        return 0.0, 0.0
-    t, u = np.linalg.solve(m, tb - ta)
-    return max(float(t), 0.0), max(float(u), 0.0)
+def _vertex_distances(ta: np.ndarray, ua: np.ndarray, tb: np.ndarray, ub: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per row, distances from ta forward along ua and from tb back along ub to where the two lines
+    meet (0 where they are parallel, or where the meeting point lies behind)."""
+    m = np.stack([ua, ub], axis=2)
+    t, u = np.zeros(len(ta)), np.zeros(len(ta))
+    ok = np.abs(np.linalg.det(m)) >= 1e-9
+    if ok.any():
+        tu = np.linalg.solve(m[ok], (tb - ta)[ok][..., None])[..., 0]
+        t[ok], u[ok] = np.maximum(tu[:, 0], 0.0), np.maximum(tu[:, 1], 0.0)
+    return t, u
 
 
 def _straight_run(pieces: tuple[Piece, ...], first: int, step: int) -> float:
@@ -90,44 +86,98 @@ def _straight_run(pieces: tuple[Piece, ...], first: int, step: int) -> float:
     return total
 
 
-def fishtail(pieces: tuple[Piece, ...], poses: np.ndarray, c: Corner, clearance, width_m: float, run_m: float):
-    """The fishtail that replaces corner `c`: (pieces, area it works that the curve does not, m²),
-    or None where the corner leaves no room for one. The turn, idle, is entered and left at the turn
-    speed: the fleet backs `run_m` further than it came and drives on `run_m` past the turn before it
-    backs into the next edge, so it speeds up and slows down on straights only."""
-    if _straight_run(pieces, c.first - 1, -1) < run_m or _straight_run(pieces, c.last + 1, 1) < run_m:
-        return None
-    ta, tb = poses[c.first], poses[c.last + 1]
-    ua = np.array([math.cos(ta[2]), math.sin(ta[2])])
-    ub = np.array([math.cos(tb[2]), math.sin(tb[2])])
-    to_a, to_b = _vertex_distances(ta[:2], ua, tb[:2], ub)
-    a = reach(clearance, ta, 1.0, to_a + width_m)
-    b_most = reach(clearance, tb, -1.0, to_b + width_m)
-    if a < MIN_SPUR_M:
-        return None
-    spur_a = _swath(ta[:2], ta[:2] + a * ua, width_m)
-    turn = list(pieces[c.first:c.last + 1])
-    smp = sample_pieces(turn, chain(turn, *ta), CURVE_DS_M)
-    curve = shapely.LineString(np.column_stack([smp["x"], smp["y"]])).buffer(width_m / 2, cap_style="flat")
-    best_b = 0.0
-    tries = np.linspace(0.0, b_most, B_TRIES)[1:]
-    tries = tries[tries >= 1e-9]
-    if len(tries):
-        tails = tb[:2] - tries[:, None] * ub
-        lines = shapely.linestrings(np.stack([tails, np.broadcast_to(tb[:2], tails.shape)], axis=1))
+def _reaches(clearance, poses: list[np.ndarray], signs: list[float], longest: list[float]) -> list[float]:
+    """`reach` from each of `poses`, all rays measured in one clearance call where the check takes
+    runs of samples (`first_overs`)."""
+    first_overs = getattr(clearance, "first_overs", None)
+    if first_overs is None:
+        return [reach(clearance, p, g, m) for p, g, m in zip(poses, signs, longest)]
+    out = [0.0] * len(poses)
+    rays = [k for k, m in enumerate(longest) if m > 0]
+    if not rays:
+        return out
+    ds = [np.arange(0.0, longest[k] + REACH_DS_M / 2, REACH_DS_M) for k in rays]
+    xs = [poses[k][0] + signs[k] * d * math.cos(poses[k][2]) for k, d in zip(rays, ds)]
+    ys = [poses[k][1] + signs[k] * d * math.sin(poses[k][2]) for k, d in zip(rays, ds)]
+    hs = [np.full(len(d), poses[k][2]) for k, d in zip(rays, ds)]
+    bad = first_overs(np.concatenate(xs), np.concatenate(ys), np.concatenate(hs), [len(d) for d in ds], REACH_TOL_M)
+    for k, d, b in zip(rays, ds, bad.tolist()):
+        out[k] = float(d[-1]) if b < 0 else (float(d[b - 1]) if b > 0 else 0.0)
+    return out
+
+
+def fishtails(pieces: tuple[Piece, ...], poses: np.ndarray, cs: list[Corner], clearance, width_m: float,
+              run_m: float) -> list[tuple[tuple[Piece, ...], float] | None]:
+    """The fishtail that replaces each corner of `cs`: (pieces, area it works that the curve does
+    not, m²), or None where the corner leaves no room for one; all corners at once (each on its
+    own, from the loop as it is). The turn, idle, is entered and left at the turn speed: the fleet
+    backs `run_m` further than it came and drives on `run_m` past the turn before it backs into the
+    next edge, so it speeds up and slows down on straights only."""
+    out: list[tuple[tuple[Piece, ...], float] | None] = [None] * len(cs)
+    room = [i for i, c in enumerate(cs)
+            if _straight_run(pieces, c.first - 1, -1) >= run_m and _straight_run(pieces, c.last + 1, 1) >= run_m]
+    if not room:
+        return out
+    ta, tb = poses[[cs[i].first for i in room]], poses[[cs[i].last + 1 for i in room]]
+    ua = np.array([[math.cos(h), math.sin(h)] for h in ta[:, 2].tolist()])
+    ub = np.array([[math.cos(h), math.sin(h)] for h in tb[:, 2].tolist()])
+    to_a, to_b = _vertex_distances(ta[:, :2], ua, tb[:, :2], ub)
+    k = len(room)
+    reached = _reaches(clearance, list(ta) + list(tb), [1.0] * k + [-1.0] * k,
+                       [float(t) + width_m for t in to_a] + [float(t) + width_m for t in to_b])
+    a, b_most = np.array(reached[:k]), np.array(reached[k:])
+    keep = np.flatnonzero(a >= MIN_SPUR_M)
+    if not len(keep):
+        return out
+    room = [room[j] for j in keep]
+    ta, tb, ua, ub, a, b_most = ta[keep], tb[keep], ua[keep], ub[keep], a[keep], b_most[keep]
+    spur_a = shapely.buffer(shapely.linestrings(np.stack([ta[:, :2], ta[:, :2] + a[:, None] * ua], axis=1)),
+                            width_m / 2, cap_style="flat")
+    turns = [list(pieces[cs[i].first:cs[i].last + 1]) for i in room]
+    chains = [chain(turn, *t) for turn, t in zip(turns, ta)]
+    every = [p for turn in turns for p in turn]
+    smp = sample_pieces(every, np.vstack([ch[:-1] for ch in chains] + [chains[-1][-1:]]), CURVE_DS_M)
+    corner_of = np.repeat(np.arange(len(turns)), [len(turn) for turn in turns])[smp["piece"][:-1]]
+    cut = np.searchsorted(corner_of, np.arange(len(turns)), side="right")
+    ends = np.array([ch[-1, :2] for ch in chains])
+    cx = np.insert(smp["x"][:-1], cut, ends[:, 0])
+    cy = np.insert(smp["y"][:-1], cut, ends[:, 1])
+    curve = shapely.buffer(shapely.linestrings(cx, cy, indices=np.insert(corner_of, cut, np.arange(len(turns)))),
+                           width_m / 2, cap_style="flat")
+    tries = [np.linspace(0.0, float(m), B_TRIES)[1:] for m in b_most]
+    tries = [t[t >= 1e-9] for t in tries]
+    best_b = np.zeros(len(room))
+    owner = np.repeat(np.arange(len(room)), [len(t) for t in tries])
+    if len(owner):
+        flat = np.concatenate(tries)
+        tails = tb[owner, :2] - flat[:, None] * ub[owner]
+        lines = shapely.linestrings(np.stack([tails, tb[owner, :2]], axis=1))
         spurs_b = shapely.buffer(lines, width_m / 2, cap_style="flat")
-        score = tries * width_m - 2 * shapely.area(shapely.intersection(spurs_b, spur_a))
-        k = int(np.argmax(score))
-        best_b = float(tries[k]) if score[k] > 0 else 0.0
-    spurs = shapely.union(spur_a, _swath(tb[:2] - best_b * ub, tb[:2], width_m))
-    gain = float(spurs.difference(curve).area)
-    out = [Piece(0.0, 0.0, a), Piece(0.0, 0.0, a + run_m, reverse=True)]
-    out += [Piece(0.0, 0.0, run_m, idle=True)] if run_m > 0 else []
-    out += [Piece(p.k0, p.sigma, p.length, idle=True) for p in turn]
-    if best_b >= MIN_SPUR_M:
-        out += [Piece(0.0, 0.0, run_m, idle=True)] if run_m > 0 else []
-        out += [Piece(0.0, 0.0, run_m + best_b, reverse=True), Piece(0.0, 0.0, best_b)]
-    return tuple(out), gain
+        score = flat * width_m - 2 * shapely.area(shapely.intersection(spurs_b, spur_a[owner]))
+        at = 0
+        for j, t in enumerate(tries):
+            if len(t):
+                m = at + int(np.argmax(score[at:at + len(t)]))
+                best_b[j] = float(flat[m]) if score[m] > 0 else 0.0
+            at += len(t)
+    tails = tb[:, :2] - best_b[:, None] * ub
+    lengths = np.hypot(*(tb[:, :2] - tails).T)
+    spur_b = np.array([shapely.Polygon()] * len(room), dtype=object)
+    some = lengths >= 1e-9
+    if some.any():
+        spur_b[some] = shapely.buffer(shapely.linestrings(np.stack([tails[some], tb[some, :2]], axis=1)), width_m / 2,
+                                      cap_style="flat")
+    gains = shapely.area(shapely.difference(shapely.union(spur_a, spur_b), curve))
+    for j, i in enumerate(room):
+        aj, bj = float(a[j]), float(best_b[j])
+        tail = [Piece(0.0, 0.0, aj), Piece(0.0, 0.0, aj + run_m, reverse=True)]
+        tail += [Piece(0.0, 0.0, run_m, idle=True)] if run_m > 0 else []
+        tail += [Piece(p.k0, p.sigma, p.length, idle=True) for p in turns[j]]
+        if bj >= MIN_SPUR_M:
+            tail += [Piece(0.0, 0.0, run_m, idle=True)] if run_m > 0 else []
+            tail += [Piece(0.0, 0.0, run_m + bj, reverse=True), Piece(0.0, 0.0, bj)]
+        out[i] = (tuple(tail), float(gains[j]))
+    return out
 
 
 def with_fishtails(start: tuple[float, float, float], pieces: tuple[Piece, ...], clearance, width_m: float,
@@ -137,12 +187,10 @@ def with_fishtails(start: tuple[float, float, float], pieces: tuple[Piece, ...],
     many were. `clearance(x, y, heading)` > 0 where a robot of the fleet would leave its room;
     `run_m` the straight the fleet needs to reach its turn speed from rest."""
     poses = chain(list(pieces), *start)
+    sharp = [c for c in corners(pieces) if c.deflection_rad >= MIN_DEFLECTION_RAD]
     out: list[Piece] = []
     done, at = 0, 0
-    for c in corners(pieces):
-        if c.deflection_rad < MIN_DEFLECTION_RAD:
-            continue
-        found = fishtail(pieces, poses, c, clearance, width_m, run_m)
+    for c, found in zip(sharp, fishtails(pieces, poses, sharp, clearance, width_m, run_m)):
         if found is None or found[1] < min_gain_m2:
             continue
         out += list(pieces[at:c.first]) + list(found[0])
