@@ -196,16 +196,29 @@ def _coverage_ahead(field: BaseGeometry, robots: tuple[Trajectory, ...], width_m
 TURN = SEGMENT_KINDS.index("turn")
 
 
-def _parallel_coverage(field: BaseGeometry, curves: tuple[Trajectory, ...], mainland: BaseGeometry,
-                       inner: BaseGeometry, width_m: float) -> tuple[tuple[Trajectory, ...], Coverage, float]:
-    """For robots that take the U-turns on paths of their own, what they do outside the U-turns, as
-    their parallel curves do it, worked out on one thread while their own paths are timed on the
-    main one: their work (`label_work` in `mainland`), its coverage of the field, and how far the
-    worst of their samples outside the U-turns lies outside `inner`."""
-    worked = tuple(label_work(t, mainland) for t in curves)
+def _outside_turns(curves: tuple[Trajectory, ...], inner: BaseGeometry) -> float:
+    """How far the worst of the robots' samples outside the U-turns lies outside `inner`, as their
+    parallel curves drive them."""
     shapely.prepare(inner)
-    worst = max(clearance_violation(inner, t.x[t.segment != TURN], t.y[t.segment != TURN]) for t in curves)
-    return worked, coverage(field, list(worked), width_m, apart=False, split=False), worst
+    return max(clearance_violation(inner, t.x[t.segment != TURN], t.y[t.segment != TURN]) for t in curves)
+
+
+@contextmanager
+def _parallel_work(field: BaseGeometry, curves: tuple[Trajectory, ...], mainland: BaseGeometry, inner: BaseGeometry,
+                   width_m: float, wanted: bool) -> Iterator[tuple[Future, Future, Future] | None]:
+    """For robots that take the U-turns on paths of their own, what they do outside the U-turns, as
+    their parallel curves do it, worked out on a second thread (in this order) while their own paths
+    are timed on the main one: their work (`label_work` in `mainland`), how far the worst of their
+    samples outside the U-turns lies outside `inner`, and that work's coverage of the field. None
+    when not `wanted`."""
+    if not wanted:
+        yield None
+        return
+    with ThreadPoolExecutor(max_workers=1) as pool:
+        worked = pool.submit(lambda: tuple(label_work(t, mainland) for t in curves))
+        outside = pool.submit(_outside_turns, curves, inner)
+        covered = pool.submit(lambda: coverage(field, list(worked.result()), width_m, apart=False, split=False))
+        yield worked, outside, covered
 
 
 def _rounds_to_fill(cell: BaseGeometry, width: float) -> int:
@@ -483,10 +496,8 @@ def _best(tried: Iterator[_Route], field: Field, fleet: Fleet, dyn: TurnDynamics
             early = None
             if own is not None:
                 offset = offset_trajectories(virtual, names, offsets)
-                if several:
-                    pool = stack.enter_context(ThreadPoolExecutor(max_workers=1))
-                    early = pool.submit(_parallel_coverage, field.polygon, offset, own_copy(mainland), own_copy(inner),
-                                        width)
+                early = stack.enter_context(_parallel_work(field.polygon, offset, own_copy(mainland), own_copy(inner),
+                                                           width, several))
                 try:
                     virtual, moved, timings = own_path_trajectories(virtual, names, offsets, own, udyn.turn_speed_m_s,
                                                                     cruise, accel, fleet.safety_m, offset)
@@ -498,15 +509,13 @@ def _best(tried: Iterator[_Route], field: Field, fleet: Fleet, dyn: TurnDynamics
             robots = tuple(label_work(t, mainland) for t in moved)
             wheelbase = fleet.vehicle.wheelbase_m
             if early is not None:
-                after = pool.submit(lambda got=robots, guess=early: (same_work(got, guess.result()[0]),
-                                                                     tuple(check_robot(t, wheelbase) for t in got)))
+                worked, outside, covered = early
                 turning = max(clearance_violation(inner, t.x[t.segment == TURN], t.y[t.segment == TURN])
                               for t in robots)
-                alike, checks = after.result()
-                _, cov, rest = early.result()
-                worst = max(turning, rest)
-                if not alike:
-                    cov = coverage(field.polygon, list(robots), width, apart=False)
+                checks = tuple(check_robot(t, wheelbase) for t in robots) if turning == 0 else ()
+                alike = same_work(robots, worked.result())
+                worst = max(turning, outside.result())
+                cov = covered.result() if alike else coverage(field.polygon, list(robots), width, apart=False)
                 checks = checks if worst == 0 else ()
             else:
                 with _coverage_ahead(field.polygon, robots, width, several) as late:
