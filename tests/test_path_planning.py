@@ -23,6 +23,7 @@ from missionkit.planner.path_planning import (
     cc_turn_length,
     connect,
     connect_all,
+    connect_all_to,
     connect_inside,
     lane_change,
     lane_change_forward,
@@ -294,6 +295,20 @@ def test_connect_lands_on_the_goal_pose(h0, h1, dist, bearing, kappa, sigma):
     assert sum(p.length for p in path) >= dist - 1e-9
     lengths = [sum(p.length for p in ps) for _, ps in connect_all(start, goal, kappa, sigma)]
     assert lengths == sorted(lengths)
+
+
+@settings(max_examples=40, deadline=None)
+@given(h0=st.floats(-math.pi, math.pi), goals=st.lists(st.tuples(st.floats(0.5, 60.0), st.floats(-math.pi, math.pi),
+                                                               st.floats(-math.pi, math.pi)), min_size=1, max_size=4),
+       kappa=st.floats(0.1, 0.5), sigma=st.floats(0.02, 0.4))
+def test_paths_to_many_goals_at_once_are_the_paths_to_each(h0, goals, kappa, sigma):
+    """The transits to several goals, their roots found together, are bit for bit the paths found
+    goal by goal (families, order and pieces), including goals that no path reaches."""
+    start = (3.0, -7.0, h0)
+    targets = [(3.0 + d * math.cos(b), -7.0 + d * math.sin(b), h1) for d, b, h1 in goals]
+    together = connect_all_to(start, targets, kappa, sigma)
+    assert together == [connect_all(start, g, kappa, sigma) for g in targets]
+    assert any(together)
 
 
 def test_connect_gives_none_when_no_turn_straight_turn_fits():

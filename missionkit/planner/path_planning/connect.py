@@ -85,48 +85,45 @@ def _refine(f, a: np.ndarray, b: np.ndarray, fa: np.ndarray, fb: np.ndarray, ste
     return np.where(np.abs(fb) <= np.abs(f(a)), b, a)
 
 
-def _solutions(start, goal, kappa: float, sigma: float) -> list[tuple[str, float, float, float]]:
-    """(family, first angle, straight, second angle) of every turn-straight-turn path: roots in the
-    first turn's magnitude t of the straight's sideways miss, for all four families and each branch
-    of the second angle (continuous in t between breaks) at once."""
+def _solutions_to(start, goals, kappa: float, sigma: float) -> list[list[tuple[str, float, float, float]]]:
+    """`_solutions` from `start` to each of `goals`, the roots of all of them found together."""
     x0, y0, h0 = start
-    x1, y1, h1 = goal
-    delta = h1 - h0
-    dx, dy = x1 - x0, y1 - y0
     rows = []
-    for name, (s1, s2) in FAMILIES.items():
-        t_break = (s1 * delta) % TWO_PI
-        for lo, hi in ([(0.0, t_break), (t_break, TWO_PI)] if t_break > 1e-12 else [(0.0, TWO_PI)]):
-            g_mid = s2 * (delta - s1 * 0.5 * (lo + hi))
-            rows.append((name, s1, s2, -math.floor(g_mid / TWO_PI), lo, hi))
-    s1 = np.array([r[1] for r in rows], float)[:, None]
-    s2 = np.array([r[2] for r in rows], float)[:, None]
-    branch = np.array([r[3] for r in rows], float)[:, None]
-    lo = np.array([r[4] for r in rows])[:, None]
-    hi = np.array([r[5] for r in rows])[:, None]
+    for g, (x1, y1, h1) in enumerate(goals):
+        delta = h1 - h0
+        for name, (s1, s2) in FAMILIES.items():
+            t_break = (s1 * delta) % TWO_PI
+            for lo, hi in ([(0.0, t_break), (t_break, TWO_PI)] if t_break > 1e-12 else [(0.0, TWO_PI)]):
+                g_mid = s2 * (delta - s1 * 0.5 * (lo + hi))
+                rows.append((name, s1, s2, -math.floor(g_mid / TWO_PI), lo, hi, g, delta, x1 - x0, y1 - y0))
+    s1, s2, branch, lo, hi, delta, dx, dy = (np.array([r[k] for r in rows], float)[:, None] for k in (1, 2, 3, 4, 5, 7, 8, 9))
 
-    def miss(t, a1, a2, br):
+    def miss(t, a1, a2, br, dl, mx, my):
         th1 = a1 * t
-        th2 = _second_angle(t, delta, a1, a2, br)
+        th2 = _second_angle(t, dl, a1, a2, br)
         h_mid = h0 + th1
         th1, th2, h_mid = np.broadcast_arrays(th1, th2, h_mid)
         ex, ey = cc_turn_displacement(np.stack([th1, th2]), kappa, sigma, np.stack([np.full(th1.shape, h0), h_mid]))
-        rx, ry = dx - ex[0] - ex[1], dy - ey[0] - ey[1]
+        rx, ry = mx - ex[0] - ex[1], my - ey[0] - ey[1]
         c, s = np.cos(h_mid), np.sin(h_mid)
         return c * ry - s * rx, c * rx + s * ry
 
     t = lo + (hi - lo) * np.linspace(0.0, 1.0, _GRID)[None, :]
-    side, _ = miss(t, s1, s2, branch)
+    side, _ = miss(t, s1, s2, branch, delta, dx, dy)
     zr, zk = np.nonzero(side == 0)
     cr, ck = np.nonzero(np.sign(side[:, :-1]) * np.sign(side[:, 1:]) < 0)
-    a1, a2, br = s1[cr, 0], s2[cr, 0], branch[cr, 0]
-    roots = _refine(lambda x: miss(x, a1, a2, br)[0], t[cr, ck], t[cr, ck + 1], side[cr, ck], side[cr, ck + 1])
+    a1, a2, br, dl, mx, my = (v[cr, 0] for v in (s1, s2, branch, delta, dx, dy))
+    roots = _refine(lambda x: miss(x, a1, a2, br, dl, mx, my)[0], t[cr, ck], t[cr, ck + 1], side[cr, ck],
+                    side[cr, ck + 1])
     r = np.concatenate([zr, cr])
     root = np.concatenate([t[zr, zk], roots])
-    _, along = miss(root, s1[r, 0], s2[r, 0], branch[r, 0])
-    th2 = _second_angle(root, delta, s1[r, 0], s2[r, 0], branch[r, 0])
-    return [(rows[i][0], float(s1[i, 0] * x), max(float(al), 0.0), float(b2))
-            for i, x, al, b2 in zip(r, root, along, th2) if al >= -1e-9]
+    _, along = miss(root, *(v[r, 0] for v in (s1, s2, branch, delta, dx, dy)))
+    th2 = _second_angle(root, delta[r, 0], s1[r, 0], s2[r, 0], branch[r, 0])
+    out: list[list[tuple[str, float, float, float]]] = [[] for _ in goals]
+    for i, x, al, b2 in zip(r.tolist(), root, along, th2):
+        if al >= -1e-9:
+            out[rows[i][6]].append((rows[i][0], float(s1[i, 0] * x), max(float(al), 0.0), float(b2)))
+    return out
 
 
 def _pieces(th1: float, straight: float, th2: float, kappa: float, sigma: float) -> tuple[Piece, ...]:
@@ -136,14 +133,23 @@ def _pieces(th1: float, straight: float, th2: float, kappa: float, sigma: float)
 def connect_all(start, goal, kappa: float, sigma: float) -> list[tuple[str, tuple[Piece, ...]]]:
     """Every turn-straight-turn CC path (LSL, RSR, LSR, RSL) from pose `start` to pose `goal` that ends
     on the goal exactly (1e-6 m), shortest first, with its family name."""
-    out = []
-    for name, th1, straight, th2 in _solutions(start, goal, kappa, sigma):
-        pieces = _pieces(th1, straight, th2, kappa, sigma)
-        end = chain(list(pieces), *start)[-1]
-        if math.hypot(end[0] - goal[0], end[1] - goal[1]) <= 1e-6:
-            out.append((sum(p.length for p in pieces), name, pieces))
-    out.sort(key=lambda c: c[0])
-    return [(name, pieces) for _, name, pieces in out]
+    return connect_all_to(start, [goal], kappa, sigma)[0]
+
+
+def connect_all_to(start, goals, kappa: float, sigma: float) -> list[list[tuple[str, tuple[Piece, ...]]]]:
+    """`connect_all` from `start` to each of `goals`, their paths' roots found together (the same
+    paths as one by one)."""
+    found = []
+    for goal, solutions in zip(goals, _solutions_to(start, goals, kappa, sigma)):
+        out = []
+        for name, th1, straight, th2 in solutions:
+            pieces = _pieces(th1, straight, th2, kappa, sigma)
+            end = chain(list(pieces), *start)[-1]
+            if math.hypot(end[0] - goal[0], end[1] - goal[1]) <= 1e-6:
+                out.append((sum(p.length for p in pieces), name, pieces))
+        out.sort(key=lambda c: c[0])
+        found.append([(name, pieces) for _, name, pieces in out])
+    return found
 
 
 def connect(start, goal, kappa: float, sigma: float) -> tuple[Piece, ...] | None:

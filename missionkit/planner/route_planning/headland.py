@@ -7,7 +7,7 @@ import math
 import numpy as np
 
 from missionkit.planner.clothoid import Piece, chain, sample_pieces
-from missionkit.planner.path_planning.connect import connect_all
+from missionkit.planner.path_planning.connect import connect_all, connect_all_to
 from missionkit.planner.sampling import Leg
 
 JOIN_STEP_M = 2.0
@@ -15,11 +15,13 @@ JOIN_TRIES = 10
 CHECK_DS_M = 0.25
 
 
-def connect_clear(start, goal, kappa: float, sigma: float, clearance) -> tuple[Piece, ...] | None:
+def connect_clear(start, goal, kappa: float, sigma: float, clearance,
+                  paths: list[tuple[str, tuple[Piece, ...]]] | None = None) -> tuple[Piece, ...] | None:
     """The shortest turn-straight-turn CC path from `start` to `goal` on which every robot stays clear
-    (a check that can look for the first sample outside stops there)."""
+    (a check that can look for the first sample outside stops there); `paths`: `connect_all`'s,
+    where worked out already."""
     first_over = getattr(clearance, "first_over", None)
-    for _, pieces in connect_all(start, goal, kappa, sigma):
+    for _, pieces in connect_all(start, goal, kappa, sigma) if paths is None else paths:
         smp = sample_pieces(list(pieces), chain(list(pieces), *start), CHECK_DS_M)
         x, y, h = smp["x"], smp["y"], smp["heading"]
         if (first_over(x, y, h, 0.0) is None) if first_over is not None else clearance(x, y, h).max(initial=0.0) <= 0.0:
@@ -72,27 +74,35 @@ def _candidates(pieces, start, here: np.ndarray, reach: float) -> np.ndarray:
 def join(pose, loops: list[tuple[tuple, tuple[Piece, ...]]], clearance, kappa: float, sigma: float):
     """The shortest transit that keeps the robots clear from `pose` onto one of `loops` (each given
     as (start, pieces) and tried both ways round) near `pose`: (loop index, start pose there, loop
-    pieces from there, transit pieces) or None."""
-    best = None
+    pieces from there, transit pieces) or None. Every way's first candidate's paths are worked out
+    together."""
+    here = np.asarray(pose[:2])
+    ways = []
     for i, (start, pieces) in enumerate(loops):
         for way in (0, 1):
             st, pc = (start, pieces) if way == 0 else reversed_loop(pieces, start)
-            tried = 0
-            for s in _candidates(pc, st, np.asarray(pose[:2]), 3.0 / kappa):
-                if tried >= JOIN_TRIES:
-                    break
-                goal, around = loop_from(pc, st, float(s))
-                if math.hypot(goal[0] - pose[0], goal[1] - pose[1]) < 1e-6:
-                    link: tuple[Piece, ...] | None = ()
-                else:
-                    tried += 1
-                    link = connect_clear(tuple(pose), goal, kappa, sigma, clearance)
-                if link is None:
-                    continue
-                length = sum(p.length for p in link)
-                if best is None or length < best[0]:
-                    best = (length, i, goal, around, link)
+            ways.append((i, st, pc, _candidates(pc, st, here, 3.0 / kappa)))
+    firsts = [loop_from(pc, st, float(cand[0])) if len(cand) else None for _, st, pc, cand in ways]
+    far = [k for k, f in enumerate(firsts) if f is not None and math.hypot(f[0][0] - pose[0], f[0][1] - pose[1]) >= 1e-6]
+    ahead = dict(zip(far, connect_all_to(tuple(pose), [firsts[k][0] for k in far], kappa, sigma))) if far else {}
+    best = None
+    for k, (i, st, pc, cand) in enumerate(ways):
+        tried = 0
+        for m, s in enumerate(cand):
+            if tried >= JOIN_TRIES:
                 break
+            goal, around = firsts[k] if m == 0 else loop_from(pc, st, float(s))
+            if math.hypot(goal[0] - pose[0], goal[1] - pose[1]) < 1e-6:
+                link: tuple[Piece, ...] | None = ()
+            else:
+                tried += 1
+                link = connect_clear(tuple(pose), goal, kappa, sigma, clearance, ahead.get(k) if m == 0 else None)
+            if link is None:
+                continue
+            length = sum(p.length for p in link)
+            if best is None or length < best[0]:
+                best = (length, i, goal, around, link)
+            break
     return None if best is None else best[1:]
 
 
