@@ -5,7 +5,7 @@ leg), same parameters (none, or a .parm file sent with PARAM_SET), same commands
 once (mission current 1, arm, AUTO). Truth positions (SIMSTATE on real SITL, the model's truth on the
 mock) are compared with the plan: speed on passes and in turns, time per turn, cross-track error
 against the planned curve (p50/p95/max on passes and in turns), lag behind the plan's schedule and
-time to complete.
+time to complete, and how close each robot comes to another.
 
 Run: python bench/drive.py --field F5 --fleet paper-n3 [--binary PATH | env ARDUROVER] [--speedup N]
      [--duration S] [--params FILE|none ...] [--save DIR] [--load DIR]
@@ -374,6 +374,22 @@ def metrics(tr: Trace, track: PlanTrack) -> dict:
     return out
 
 
+def closest_approach(traces: list[Trace]) -> list[float]:
+    """Each robot's closest approach (m) to any other at the same instant (seconds since AUTO, which
+    every vehicle got in one burst), the others' truth interpolated at its own samples; a robot that
+    has stopped after "Mission Complete" still counts where it stands."""
+    out = []
+    for i, a in enumerate(traces):
+        best = math.inf
+        for j, b in enumerate(traces):
+            at = (a.t >= b.t[0]) & (a.t <= b.t[-1])
+            if j != i and at.any():
+                gap = np.hypot(a.x[at] - np.interp(a.t[at], b.t, b.x), a.y[at] - np.interp(a.t[at], b.t, b.y))
+                best = min(best, float(gap.min()))
+        out.append(best)
+    return out
+
+
 ROWS = (("speed_pass_p50", "median speed on passes (m/s)"), ("speed_turn_p50", "median speed in turns (m/s)"),
         ("turn_time_p50", "median time per turn (s)"), ("plan_turn_time_p50", "  planned time per turn (s)"),
         ("xte_pass_p50", "cross-track passes p50 (m)"), ("xte_pass_p95", "cross-track passes p95 (m)"),
@@ -381,7 +397,7 @@ ROWS = (("speed_pass_p50", "median speed on passes (m/s)"), ("speed_turn_p50", "
         ("xte_turn_p95", "cross-track turns p95 (m)"), ("xte_turn_max", "cross-track turns max (m)"),
         *((f"lag_{T:.0f}", f"behind plan after {T:.0f} s (s)") for T in LAG_AT_S),
         ("complete_s", "time to Mission Complete (s)"), ("plan_s", "  planned duration (s)"),
-        ("start_s", "first motion after AUTO (s)"))
+        ("start_s", "first motion after AUTO (s)"), ("closest_m", "closest approach to another robot (m)"))
 
 
 def table(columns: dict[str, list[dict]], robots: list[str]) -> str:
@@ -460,7 +476,9 @@ def main(argv: list[str] | None = None) -> int:
                 Path(a.save, f"{kind}-{a.field}-{a.fleet}-{label}.json").write_text(
                     json.dumps({"meta": {"speedup": a.speedup if kind == "real" else a.mock_speedup,
                                          "params": label}, "records": recs}))
-            columns[f"{kind}/{label}"] = [metrics(trace_of(r, p), tr) for r, tr in zip(recs, tracks)]
+            traces = [trace_of(r, p) for r in recs]
+            columns[f"{kind}/{label}"] = [metrics(t, tr) | {"closest_m": c}
+                                          for t, tr, c in zip(traces, tracks, closest_approach(traces))]
     print(table(columns, robots))
     return 0
 

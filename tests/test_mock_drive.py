@@ -440,6 +440,20 @@ def test_the_figures_follow_a_robot_that_backs_up_along_the_line_it_came_in_on(p
     assert matched[-1] == pytest.approx(s[-1])
 
 
+def test_each_robot_s_closest_approach_is_to_whichever_robot_comes_nearest_at_the_same_instant():
+    """Two robots meeting head-on 2 m apart (closest at t = 5 s, though their paths come nearer at other
+    times), one known only for part of the run, and a third standing 10 m beyond the first one's end."""
+    b = bench()
+    t = np.linspace(0.0, 10.0, 101)
+    a = b.Trace(t, t.copy(), np.zeros_like(t), np.ones_like(t), None)
+    late = (t >= 2.0) & (t <= 8.0)
+    c = b.Trace(t[late], 10.0 - t[late], np.full(late.sum(), 2.0), np.ones(late.sum()), None)
+    parked = b.Trace(t, np.full_like(t, 20.0), np.zeros_like(t), np.zeros_like(t), None)
+    near = b.closest_approach([a, c, parked])
+    assert near[0] == pytest.approx(2.0) and near[1] == pytest.approx(2.0)
+    assert near[2] == pytest.approx(10.0)
+
+
 def test_f5_leading_portion_drives_like_real_sitl():
     """The first 700 s of F5 for paper-n3 (three mocks at speedup 60): schedule lag and cross-track error
     within the range real ArduRover 4.7 SITL showed on the same missions (bench/drive.py with
