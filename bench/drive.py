@@ -459,7 +459,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"mock ({label}) drove in {time.monotonic() - t0:.0f} s wall", flush=True)
             runs["mock"] = [r.__dict__ for r in recs]
         if a.load:
-            src = Path(a.load) / f"real-{a.field}-{a.fleet}-{label}.json"
+            src = Path(a.load) / f"real-{Path(a.field).stem}-{Path(a.fleet).stem}-{label}.json"
             if src.exists():
                 runs["real"] = records_from(src)
             else:
@@ -473,7 +473,7 @@ def main(argv: list[str] | None = None) -> int:
         for kind, recs in runs.items():
             if a.save:
                 Path(a.save).mkdir(parents=True, exist_ok=True)
-                Path(a.save, f"{kind}-{a.field}-{a.fleet}-{label}.json").write_text(
+                Path(a.save, f"{kind}-{Path(a.field).stem}-{Path(a.fleet).stem}-{label}.json").write_text(
                     json.dumps({"meta": {"speedup": a.speedup if kind == "real" else a.mock_speedup,
                                          "params": label}, "records": recs}))
             traces = [trace_of(r, p) for r in recs]

@@ -425,7 +425,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--params", metavar="FILE", help="ArduPilot .parm file set on every robot before driving")
     s.add_argument("--command", choices=("guided", "auto"), default="guided",
                    help="guided (default): velocity targets from the plan at one fleet clock, formation kept; "
-                        "auto: the uploaded missions in AUTO, watched but not corrected (open loop)")
+                        "auto: the uploaded missions in AUTO, watched but not corrected (open loop); formation "
+                        "turns only")
     s.add_argument("--steer", choices=("heading", "turn-rate"), default="heading",
                    help="guided: heading (default; Rover's heading controller, curvature fed forward) or "
                         "turn-rate (Rover's steering-rate controller); see README \"Driving the fleet\"")

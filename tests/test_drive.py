@@ -420,8 +420,11 @@ def test_guided_drive_of_turns_timed_apart_waits_where_the_plan_waits_and_keeps_
     guided_in_formation(p, formation_m=1.0, separation_m=0.5)
 
 
-@pytest.mark.parametrize("maneuver", ["independent", "realign-before"])
-def test_turns_timed_apart_are_not_driven_in_auto_which_has_no_clock(maneuver):
+@pytest.mark.parametrize("maneuver", ["independent", "realign-before", "realign-during"])
+def test_turns_the_robots_share_are_not_driven_in_auto_which_has_no_clock(maneuver):
+    """Independent and realigned turns put the robots on crossing paths, kept apart only by the plan's
+    times (realign-during: one behind another, d apart); AUTO keeps no fleet clock, and on ArduRover
+    SITL F5's realign-during missions in AUTO brought two robots within 0.17 m, so drive refuses it."""
     p = plan(metric_field(rectangle(60.0, 30.0, 30.0)), local_fleet().with_plan(maneuver=maneuver))
     with pytest.raises(InputError, match="--command auto: maneuver .* drive it in guided"):
         drive(p, DriveOptions(command="auto"))

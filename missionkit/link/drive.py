@@ -874,6 +874,10 @@ def drive(plan, options: DriveOptions = DriveOptions(), resume: DriveState | Non
         raise InputError(f"--command auto: maneuver {plan.fleet.plan.maneuver} times each robot's own U-turn so that "
                          "no two come too close, and an AUTO mission has no fleet clock to keep those times; "
                          "drive it in guided")
+    if options.command == "auto" and plan.fleet.plan.maneuver == "realign-during":
+        raise InputError("--command auto: maneuver realign-during has the robots follow one another through every "
+                         "U-turn, their spacing apart, and in AUTO Rover drives the turns far slower than planned, so "
+                         "they keep their time apart but not their distance; drive it in guided")
     if resume is not None:
         unknown = sorted(set(resume.reached_m) - {r.name for r in plan.fleet.robots})
         if unknown:
