@@ -187,6 +187,7 @@ def cmd_show(args: argparse.Namespace) -> int:
 
 def cmd_upload(args: argparse.Namespace) -> int:
     from missionkit.link.report import print_results
+    from missionkit.mission.clockless import auto_notice
     from missionkit.link.upload import (load_mission_dir, load_params, part_counts, parts_left, run_upload,
                                         select_robots, upload_missions)
 
@@ -219,6 +220,8 @@ def cmd_upload(args: argparse.Namespace) -> int:
         counts = part_counts(field_plan, args.max_items)
         notice = parts_left({r.name: counts[r.name] for r in select_robots(field_plan.fleet, robots).robots}, args.part)
     print_results(results, as_json=args.json)
+    if not args.json and args.missions is None and (hazard := auto_notice(field_plan.fleet.plan.maneuver)):
+        print(hazard)
     if notice and not args.json:
         print(notice)
     return 0 if all(r.result == "verified" for r in results) else EXIT_FAILED

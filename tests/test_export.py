@@ -3,6 +3,8 @@ from __future__ import annotations
 
 import json
 import os
+import re
+from pathlib import Path
 
 os.environ.setdefault("MAVLINK20", "1")
 
@@ -83,6 +85,19 @@ def test_a_new_export_removes_parts_left_by_an_older_one(capsys, tmp_path):
     robots = {"r1", "r2", "r3", "r4"}
     assert {p.stem for p in tmp_path.glob("*.waypoints")} == robots
     assert {p.stem for p in tmp_path.glob("*.plan")} == robots | {"notes"}
+
+
+@pytest.mark.parametrize("maneuver", ["formation", "realign-during", "realign-before", "independent"])
+def test_export_says_when_its_missions_must_not_be_started_in_auto(capsys, tmp_path, maneuver):
+    """Missions carry no clock: only formation's robots stay apart whatever their timing in AUTO."""
+    text = (Path(__file__).resolve().parent.parent / "missions/fleets/paper-n3.yaml").read_text()
+    fleet = tmp_path / "fleet.yaml"
+    fleet.write_text(re.sub(r"maneuver: formation", f"maneuver: {maneuver}", text))
+    code, out, _ = run(capsys, "export", "--field", "F5", "--fleet", str(fleet), "--out", str(tmp_path / "out"),
+                       "--format", "waypoints")
+    warned = [line for line in out.splitlines() if "not in AUTO" in line]
+    assert code == 0 and len(warned) == (maneuver != "formation")
+    assert all(f"maneuver {maneuver}" in line and "missionkit drive (guided)" in line for line in warned)
 
 
 def test_failed_export_leaves_existing_files_whole(capsys, tmp_path, monkeypatch):

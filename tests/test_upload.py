@@ -347,7 +347,7 @@ def test_upload_asks_for_the_heartbeat_instead_of_waiting_for_it():
     assert stored(mock)[1:] == sent(mission)[1:]
 
 
-def _cli_fleet(tmp_path, n: int = 3):
+def _cli_fleet(tmp_path, n: int = 3, maneuver: str | None = None):
     import socket
 
     import yaml
@@ -360,6 +360,8 @@ def _cli_fleet(tmp_path, n: int = 3):
         s.close()
     data = fleet_dict([f"tcp:127.0.0.1:{p}" for p in ports])
     data["plan"]["max_steer_deg"] = 21
+    if maneuver is not None:
+        data["plan"]["maneuver"] = maneuver
     path = tmp_path / "fleet.yaml"
     path.write_text(yaml.safe_dump(data))
     return path
@@ -555,3 +557,16 @@ def test_upload_cli_says_which_robots_have_further_parts(capsys, tmp_path):
     more = [r for r, n in counts.items() if n > 1]
     assert last.startswith("part 1 uploaded") and all(f"{r} ({counts[r]} parts)" in last for r in more)
     assert "--part 2" in last and (len(more) == len(counts) or f"--robots {','.join(more)}" in last)
+
+
+def test_upload_cli_says_realigned_missions_are_for_drive_not_for_auto(capsys, tmp_path):
+    """Robots realigned during their turns follow one another d apart, kept so only by the plan's
+    clock: the upload is proven as any other, and a line says to drive these missions in guided."""
+    from missionkit.cli import main
+
+    assert main(["upload", "--field", "F5", "--fleet", str(_cli_fleet(tmp_path, maneuver="realign-during")),
+                 "--sitl"]) == 0
+    lines = capsys.readouterr().out.strip().splitlines()
+    warned = [line for line in lines if "not in AUTO" in line]
+    assert len(warned) == 1 and "maneuver realign-during" in warned[0]
+    assert lines[-1].startswith("part 1 uploaded")

@@ -32,6 +32,7 @@ from missionkit.drive.steering import Steering, integrate, turn_rate  # noqa: E4
 from missionkit.drive.telemetry import Telemetry, update  # noqa: E402
 from missionkit.drive.watch import Stop, StopLimits, formation_errors, mode_name, stop_reasons  # noqa: E402
 from missionkit.planner.path_planning.maneuvers import OWN_PATH_MANEUVERS  # noqa: E402
+from missionkit.mission.clockless import auto_hazard  # noqa: E402
 from missionkit.errors import InputError  # noqa: E402
 from missionkit.fleet import Fleet, Robot  # noqa: E402
 from missionkit.link.fleet import Link, signing_key, upload_fleet  # noqa: E402
@@ -870,14 +871,9 @@ class FleetDrive:
 def drive(plan, options: DriveOptions = DriveOptions(), resume: DriveState | None = None,
           status: Status | None = None, say: Callable[[str], None] | None = None) -> DriveResult:
     """Drive `plan`'s fleet on its vehicles (the fleet file's connections) and report how it went."""
-    if options.command == "auto" and plan.fleet.plan.maneuver in OWN_PATH_MANEUVERS:
-        raise InputError(f"--command auto: maneuver {plan.fleet.plan.maneuver} times each robot's own U-turn so that "
-                         "no two come too close, and an AUTO mission has no fleet clock to keep those times; "
-                         "drive it in guided")
-    if options.command == "auto" and plan.fleet.plan.maneuver == "realign-during":
-        raise InputError("--command auto: maneuver realign-during has the robots follow one another through every "
-                         "U-turn, their spacing apart, and in AUTO Rover drives the turns far slower than planned, so "
-                         "they keep their time apart but not their distance; drive it in guided")
+    hazard = auto_hazard(plan.fleet.plan.maneuver)
+    if options.command == "auto" and hazard:
+        raise InputError(f"--command auto: {hazard}; drive it in guided")
     if resume is not None:
         unknown = sorted(set(resume.reached_m) - {r.name for r in plan.fleet.robots})
         if unknown:

@@ -4,6 +4,7 @@ from __future__ import annotations
 import json
 import re
 
+from missionkit.mission.clockless import auto_notice
 from missionkit.mission.densify import polyline_deviation
 from missionkit.mission.formats import fleet_geojson, fleet_kml, plan_json, waypoints_text
 from missionkit.mission.items import RobotMissions, build_missions
@@ -57,7 +58,8 @@ def export_files(plan: FleetPlan, formats: list[str], max_items: int | None = No
         + ", ".join(f"{p['file']} {p['items']} items" for p in r["parts"])
         for r in rows
     ]
-    return files, lines
+    note = auto_notice(plan.fleet.plan.maneuver)
+    return files, lines + ([note] if note else [])
 
 
 def stale_mission_files(existing: list[str], robots: list[str], written: dict[str, str]) -> list[str]:
